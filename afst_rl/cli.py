@@ -1,0 +1,101 @@
+"""Console entry points: afst-train, afst-eval (Hydra), afst-bench, afst-render, afst-demo."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def bench(argv: list[str] | None = None) -> None:
+    """afst-bench: simulator decisions/s, simulated s per wall s and reset cost."""
+    from afst_rl.evaluation.bench import main
+
+    p = argparse.ArgumentParser(prog="afst-bench", description=bench.__doc__)
+    p.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256], help="batch sizes N")
+    p.add_argument("--seconds", type=float, default=3.0, help="wall time per size [s]")
+    p.add_argument("--scenario", default="sparse")
+    p.add_argument("--mode", default="mode1", choices=["mode1", "mode2"])
+    a = p.parse_args(argv)
+    main(tuple(a.sizes), a.seconds, a.scenario, a.mode)
+
+
+def _scenario_from_args(a):
+    from afst_rl.world import FromMap, GridMap, make_scenario
+
+    if a.map:
+        path = Path(a.map)
+        grid = GridMap.from_ros_yaml(path) if path.suffix in (".yaml", ".yml") else GridMap.from_image(path, a.resolution)
+        start = None if a.start is None else [float(v) for v in a.start]
+        goal = None if a.goal is None else [float(v) for v in a.goal]
+        return FromMap(grid, start=start, goal=goal)
+    return make_scenario(a.scenario)
+
+
+def render(argv: list[str] | None = None) -> None:
+    """afst-render: PNG of a map with the robot's path, planning points, start and goal."""
+    from afst_rl.envs import NavigationEnv
+    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
+    from afst_rl.evaluation.rollout import greedy_policy, record_episode
+
+    p = argparse.ArgumentParser(prog="afst-render", description=render.__doc__)
+    p.add_argument("--scenario", default="sparse")
+    p.add_argument("--map", help="ROS map YAML or gray image (then scenario from_map)")
+    p.add_argument("--resolution", type=float, default=0.05, help="[m/px] for a plain image map")
+    p.add_argument("--start", nargs=3, help="x y yaw [m m rad] on --map")
+    p.add_argument("--goal", nargs=2, help="x y [m] on --map")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--checkpoint", help="policy checkpoint (default: the scripted greedy policy)")
+    p.add_argument("--out", default="outputs/render.png")
+    a = p.parse_args(argv)
+    scenario = _scenario_from_args(a)
+    env = NavigationEnv(scenario, num_envs=1, seed=a.seed)
+    policy = greedy_policy
+    if a.checkpoint:
+        from afst_rl.training.checkpoint import load_policy
+
+        policy = load_policy(a.checkpoint)
+    traj = record_episode(env, policy)
+    outcome = "arrived" if traj.arrived else ("collision" if traj.collided else "timeout")
+    img = render_trajectory(traj.episode.grid_map, arc_points(traj.poses[:-1], traj.commands), traj.poses[:-1, :2], traj.episode.start, traj.episode.goal, env.robot.radius, env.goal_radius, traj.collided, f"{scenario.name} seed {a.seed}: {outcome}, {traj.decisions} decisions")
+    print(save_png(img, a.out))
+
+
+def demo(argv: list[str] | None = None) -> None:
+    """afst-demo: one episode per scenario with a policy, written as trajectory figures."""
+    from afst_rl.envs import NavigationEnv
+    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
+    from afst_rl.evaluation.rollout import greedy_policy, record_episode
+    from afst_rl.world import PAPER_SCENARIOS
+
+    p = argparse.ArgumentParser(prog="afst-demo", description=demo.__doc__)
+    p.add_argument("--out", default="outputs/demo")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--checkpoint", help="policy checkpoint (default: the scripted greedy policy)")
+    a = p.parse_args(argv)
+    policy = greedy_policy
+    if a.checkpoint:
+        from afst_rl.training.checkpoint import load_policy
+
+        policy = load_policy(a.checkpoint)
+    for name in PAPER_SCENARIOS:
+        env = NavigationEnv(name, num_envs=1, seed=a.seed)
+        traj = record_episode(env, policy)
+        outcome = "arrived" if traj.arrived else ("collision" if traj.collided else "timeout")
+        title = f"{name}: {outcome}, {traj.decisions} decisions, mean d {np.mean(traj.commands[:, 2]):.2f} s"
+        img = render_trajectory(traj.episode.grid_map, arc_points(traj.poses[:-1], traj.commands), traj.poses[:-1, :2], traj.episode.start, traj.episode.goal, env.robot.radius, env.goal_radius, traj.collided, title)
+        print(f"{save_png(img, Path(a.out) / f'{name}.png')}  {title}")
+
+
+def train() -> None:
+    from afst_rl.training.cli import main
+
+    sys.exit(main())
+
+
+def evaluate() -> None:
+    from afst_rl.evaluation.cli import main
+
+    sys.exit(main())

@@ -1,0 +1,291 @@
+"""Batched 2-D navigation SMDP as a TorchRL environment (paper Sec. III-B, IV-A, V-A).
+
+Each decision is a base action (v, omega, d): the robot drives the exact circular arc for d
+seconds (Mode1) or for min(d, control_interval) (Mode2), stopping early on contact or arrival.
+The executed time tau is emitted as ``("next", "duration")``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from afst_rl import keys
+from afst_rl.sim import ClearanceField, LocalMapRasterizer, RobotSpec, beam_angles, cast_rays, sweep_arc
+from afst_rl.world import Episode, Scenario, make_scenario
+
+MODES = ("mode1", "mode2")
+
+
+@dataclass(frozen=True)
+class RewardSpec:
+    """Reward r = r_app + r_arr + r_col + r_step of the paper (Sec. IV-A).
+
+    Args:
+        approach: epsilon_a, reward per metre of progress towards the goal. Defaults to 200.
+        arrival: r_arr on arrival. Defaults to 500.
+        collision: r_col on collision. Defaults to -500.
+        time: epsilon_t, penalty per executed second. Defaults to 12.
+        decision: epsilon_tau, penalty per decision, multiplied by ``tau_tp``. Defaults to 10.
+        tau_tp: TP-space time scale tau_TP [s]. Defaults to 0.4.
+    """
+
+    approach: float = 200.0
+    arrival: float = 500.0
+    collision: float = -500.0
+    time: float = 12.0
+    decision: float = 10.0
+    tau_tp: float = 0.4
+
+
+class NavigationEnv(EnvBase):
+    """Batched navigation environment, ``batch_size=[num_envs]``.
+
+    Action (base env): float [N, 3] = (v [m/s], omega [rad/s], d [s]). Out-of-range actions are
+    **clipped** to v in [0, v_m], |omega| <= omega_m, d in [0, max_duration]; NaN or inf raise.
+
+    Observations: ``local_map`` [N, 1, 48, 48], ``goal`` [N, 2] (robot frame), ``duration``
+    [N, 1], and per-robot episode information (pose, goal_world, collision, arrival,
+    path_length, sim_time, decisions, episode).
+
+    Episodes: every reset of a robot takes the next index of the scenario's stream fixed by
+    ``seed`` (robots in order), so the same seed gives the same episodes.
+
+    Args:
+        scenario: scenario name or instance. Defaults to "sparse".
+        num_envs: N robots, each in its own episode. Defaults to 1.
+        seed: seed of the episode stream. Defaults to 0.
+        mode: "mode1" (control interval = d) or "mode2" (replan every ``control_interval``).
+        control_interval: Mode2 control interval [s]. Defaults to 0.1.
+        max_decisions: decisions before truncation. Defaults to 200 in Mode1, and
+            ``200 * tau_tp / control_interval`` in Mode2 (the same simulated-time budget).
+        max_sim_time: optional truncation after this much simulated time [s].
+        robot: RobotSpec. reward: RewardSpec.
+        n_beams: laser beams over 180 deg. Defaults to 90. laser_range: [m]. Defaults to 3.0.
+        goal_radius: arrival radius [m]. Defaults to 0.3.
+        max_duration: largest accepted d [s]. Defaults to 4.0.
+        scenario_kwargs: passed to the scenario constructor when ``scenario`` is a name.
+    """
+
+    batch_locked = True
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "sparse",
+        num_envs: int = 1,
+        seed: int = 0,
+        mode: str = "mode1",
+        control_interval: float = 0.1,
+        max_decisions: int | None = None,
+        max_sim_time: float | None = None,
+        robot: RobotSpec | None = None,
+        reward: RewardSpec | None = None,
+        n_beams: int = 90,
+        laser_range: float = 3.0,
+        goal_radius: float = 0.3,
+        max_duration: float = 4.0,
+        scenario_kwargs: dict | None = None,
+        device: str = "cpu",
+    ) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if not control_interval > 0:
+            raise ValueError(f"control_interval must be > 0 s, got {control_interval}")
+        if not max_duration > 0:
+            raise ValueError(f"max_duration must be > 0 s, got {max_duration}")
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.robot = robot or RobotSpec()
+        self.reward_params = reward or RewardSpec()
+        self.scenario = make_scenario(scenario, robot_radius=self.robot.radius, **(scenario_kwargs or {}))
+        self.num_envs = num_envs
+        self.mode = mode
+        self.control_interval = float(control_interval)
+        if max_decisions is None:
+            max_decisions = 200 if mode == "mode1" else math.ceil(200 * self.reward_params.tau_tp / control_interval)
+        if not (isinstance(max_decisions, int) and max_decisions >= 1):
+            raise ValueError(f"max_decisions must be a positive integer, got {max_decisions!r}")
+        self.max_decisions = max_decisions
+        self.max_sim_time = math.inf if max_sim_time is None else float(max_sim_time)
+        self.goal_radius = float(goal_radius)
+        self.max_duration = float(max_duration)
+        self.laser_range = float(laser_range)
+        self.angles = beam_angles(n_beams)
+        self.rasterizer = LocalMapRasterizer(n_beams, max_range=laser_range, robot_radius=self.robot.radius)
+        self.seed = int(seed)
+        self._next_episode = 0
+        self.episodes: list[Episode | None] = [None] * num_envs
+        self._make_specs()
+        self._init_state()
+
+    # ------------------------------------------------------------------ specs and state
+    def _make_specs(self) -> None:
+        n = self.num_envs
+        s = self.rasterizer.size
+        self.observation_spec = Composite(
+            {
+                keys.LOCAL_MAP: Bounded(0.0, 1.0, shape=(n, 1, s, s)),
+                keys.GOAL: Unbounded(shape=(n, 2)),
+                keys.DURATION: Bounded(0.0, self.max_duration, shape=(n, 1)),
+                keys.POSE: Unbounded(shape=(n, 3)),
+                keys.GOAL_WORLD: Unbounded(shape=(n, 2)),
+                keys.COLLISION: Categorical(2, shape=(n, 1), dtype=torch.bool),
+                keys.ARRIVAL: Categorical(2, shape=(n, 1), dtype=torch.bool),
+                keys.PATH_LENGTH: Unbounded(shape=(n, 1)),
+                keys.SIM_TIME: Unbounded(shape=(n, 1)),
+                keys.DECISIONS: Unbounded(shape=(n, 1), dtype=torch.int64),
+                keys.EPISODE: Unbounded(shape=(n, 1), dtype=torch.int64),
+            },
+            shape=(n,),
+        )
+        r = self.robot
+        self.action_spec = Bounded(
+            low=torch.tensor([0.0, -r.max_ang_vel, 0.0]).expand(n, 3),
+            high=torch.tensor([r.max_lin_vel, r.max_ang_vel, self.max_duration]).expand(n, 3),
+            shape=(n, 3),
+        )
+        self.reward_spec = Unbounded(shape=(n, 1))
+        self.done_spec = Composite(
+            {k: Categorical(2, shape=(n, 1), dtype=torch.bool) for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)},
+            shape=(n,),
+        )
+
+    def _init_state(self) -> None:
+        n = self.num_envs
+        h, w = self.scenario.map_shape
+        m = 1 if self.scenario.shares_map else n
+        first = self.scenario.episode(self.seed, 0)
+        self.field = ClearanceField(torch.zeros(m, 1, h, w), first.grid_map.resolution, first.grid_map.origin, shared=self.scenario.shares_map)
+        if self.scenario.shares_map:
+            self.field.clearance[0, 0] = torch.from_numpy(first.grid_map.clearance)
+        self.pose = torch.zeros(n, 3)
+        self.goal_world = torch.zeros(n, 2)
+        self.path_length = torch.zeros(n)
+        self.sim_time = torch.zeros(n)
+        self.decisions = torch.zeros(n, dtype=torch.int64)
+        self.episode_index = torch.zeros(n, dtype=torch.int64)
+        self.local_map = torch.zeros(n, 1, self.rasterizer.size, self.rasterizer.size)
+        self.goal_local = torch.zeros(n, 2)
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.seed = 0 if seed is None else int(seed)
+        self._next_episode = 0
+
+    # ------------------------------------------------------------------ observation
+    def _observe(self, idx: torch.Tensor | None = None) -> None:
+        """Recompute local maps and relative goals of robots ``idx`` (all if None)."""
+        if idx is None:
+            field, pose, goal = self.field, self.pose, self.goal_world
+        else:
+            field, pose, goal = self.field.subset(idx), self.pose[idx], self.goal_world[idx]
+        ranges = cast_rays(field, pose, self.angles, self.laser_range)
+        local_map = self.rasterizer(ranges)
+        rel = goal - pose[:, :2]
+        c, s = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
+        goal_local = torch.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], dim=-1)
+        if idx is None:
+            self.local_map, self.goal_local = local_map, goal_local
+        else:  # out of place: tensors handed out earlier must not change
+            self.local_map = self.local_map.index_put((idx,), local_map)
+            self.goal_local = self.goal_local.index_put((idx,), goal_local)
+
+    def _output(self, duration: torch.Tensor, collided: torch.Tensor, arrived: torch.Tensor) -> dict:
+        return {
+            keys.LOCAL_MAP: self.local_map,
+            keys.GOAL: self.goal_local,
+            keys.DURATION: duration.unsqueeze(-1),
+            keys.POSE: self.pose.clone(),
+            keys.GOAL_WORLD: self.goal_world.clone(),
+            keys.COLLISION: collided.unsqueeze(-1),
+            keys.ARRIVAL: arrived.unsqueeze(-1),
+            keys.PATH_LENGTH: self.path_length.unsqueeze(-1).clone(),
+            keys.SIM_TIME: self.sim_time.unsqueeze(-1).clone(),
+            keys.DECISIONS: self.decisions.unsqueeze(-1).clone(),
+            keys.EPISODE: self.episode_index.unsqueeze(-1).clone(),
+        }
+
+    # ------------------------------------------------------------------ reset / step
+    def _load_episode(self, i: int, episode: Episode) -> None:
+        if episode.grid_map.shape != self.scenario.map_shape:
+            raise ValueError(f"episode map shape {episode.grid_map.shape} != scenario map shape {self.scenario.map_shape}")
+        if not self.field.shared:
+            self.field.clearance[i, 0] = torch.from_numpy(episode.grid_map.clearance)
+        self.episodes[i] = episode
+        self.pose[i] = torch.as_tensor(episode.start, dtype=torch.float32)
+        self.goal_world[i] = torch.as_tensor(episode.goal, dtype=torch.float32)
+        self.episode_index[i] = episode.index
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if mask is None:
+            idx = torch.arange(self.num_envs)
+        else:
+            idx = mask.reshape(self.num_envs).nonzero().squeeze(-1)
+        for i in idx.tolist():
+            self._load_episode(i, self.scenario.episode(self.seed, self._next_episode))
+            self._next_episode += 1
+        self.path_length[idx] = 0.0
+        self.sim_time[idx] = 0.0
+        self.decisions[idx] = 0
+        if idx.numel():
+            self._observe(None if idx.numel() == self.num_envs else idx)
+        n = self.num_envs
+        false = torch.zeros(n, dtype=torch.bool)
+        out = self._output(torch.zeros(n), false, false)
+        out.update({k: torch.zeros(n, 1, dtype=torch.bool) for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)})
+        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+
+    def clip_action(self, action: torch.Tensor) -> torch.Tensor:
+        """Validate and clip a base action [N, 3] to the robot's limits (see class docstring)."""
+        if not torch.isfinite(action).all():
+            bad = (~torch.isfinite(action)).any(-1).nonzero().squeeze(-1).tolist()
+            raise ValueError(f"action contains NaN or inf for robot(s) {bad}: {action[bad].tolist()}; check the policy output")
+        r = self.robot
+        low = torch.tensor([0.0, -r.max_ang_vel, 0.0], dtype=action.dtype)
+        high = torch.tensor([r.max_lin_vel, r.max_ang_vel, self.max_duration], dtype=action.dtype)
+        return torch.maximum(torch.minimum(action, high), low)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = self.clip_action(tensordict.get(keys.ACTION).reshape(self.num_envs, 3).float())
+        v, w, d = action.unbind(-1)
+        if self.mode == "mode2":
+            d = d.clamp(max=self.control_interval)
+        before = torch.linalg.vector_norm(self.goal_world - self.pose[:, :2], dim=-1)
+        res = sweep_arc(self.field, self.pose, v, w, d, self.goal_world, self.robot.radius, self.goal_radius)
+        self.pose = res.pose
+        self.path_length = self.path_length + res.distance
+        self.sim_time = self.sim_time + res.tau
+        self.decisions = self.decisions + 1
+        after = torch.linalg.vector_norm(self.goal_world - self.pose[:, :2], dim=-1)
+        p = self.reward_params
+        reward = (
+            p.approach * (before - after)
+            + p.arrival * res.arrived.float()
+            + p.collision * res.collided.float()
+            - p.time * res.tau
+            - p.decision * p.tau_tp
+        )
+        terminated = res.arrived | res.collided
+        truncated = ~terminated & ((self.decisions >= self.max_decisions) | (self.sim_time >= self.max_sim_time))
+        self._observe()
+        out = self._output(res.tau, res.collided, res.arrived)
+        out[keys.REWARD] = reward.unsqueeze(-1)
+        out[keys.TERMINATED] = terminated.unsqueeze(-1)
+        out[keys.TRUNCATED] = truncated.unsqueeze(-1)
+        out[keys.DONE] = (terminated | truncated).unsqueeze(-1)
+        return TensorDict(out, batch_size=self.batch_size, device=self.device)
+
+    # ------------------------------------------------------------------ helpers
+    def current_episode(self, i: int) -> Episode:
+        """The episode robot ``i`` is in (after a reset)."""
+        ep = self.episodes[i]
+        if ep is None:
+            raise RuntimeError("call reset() before asking for episodes")
+        return ep
+

@@ -1,0 +1,1 @@
+"""Evaluation: episode runner, metrics and tables, trajectory figures, and the simulator benchmark."""

@@ -1,0 +1,67 @@
+"""Simulator throughput benchmark: SMDP decisions/s, simulated s per wall s, and reset cost."""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from afst_rl.envs import NavigationEnv
+from afst_rl.transforms import tp_to_base
+
+
+def bench_env(num_envs: int, scenario: str = "sparse", mode: str = "mode1", seconds: float = 3.0, seed: int = 0) -> dict:
+    """Step ``num_envs`` robots with untrained-AFST-like actions (raw ~ N(0.3, 0.5) through the
+    TP-space transform) for about ``seconds`` of wall time, resetting robots whose episode ended.
+
+    Returns a dict of decisions_per_s, sim_s_per_wall_s, reset_ms (per robot reset), step_ms.
+    """
+    env = NavigationEnv(scenario, num_envs=num_envs, seed=seed, mode=mode)
+    gen = torch.Generator().manual_seed(seed)
+    td = env.reset()
+
+    def action() -> torch.Tensor:
+        return tp_to_base(0.3 + 0.5 * torch.randn(num_envs, 2, generator=gen))
+
+    for _ in range(3):  # warm-up
+        td["action"] = action()
+        _, td = env.step_and_maybe_reset(td)
+    decisions = 0
+    sim_time = 0.0
+    reset_time = 0.0
+    resets = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        td["action"] = action()
+        td = env.step(td)
+        nxt = td["next"]
+        sim_time += float(nxt["duration"].sum())
+        decisions += num_envs
+        done = nxt["done"]
+        td = nxt.clone(False)
+        if done.any():
+            t0 = time.perf_counter()
+            td["_reset"] = done
+            td = env.reset(td)
+            reset_time += time.perf_counter() - t0
+            resets += int(done.sum())
+    wall = time.perf_counter() - start
+    return {
+        "num_envs": num_envs,
+        "decisions_per_s": decisions / wall,
+        "sim_s_per_wall_s": sim_time / wall,
+        "step_ms": 1e3 * (wall - reset_time) / max(decisions // num_envs, 1),
+        "reset_ms": 1e3 * reset_time / max(resets, 1),
+        "reset_share": reset_time / wall,
+    }
+
+
+def main(sizes=(1, 16, 256), seconds: float = 3.0, scenario: str = "sparse", mode: str = "mode1") -> list[dict]:
+    print(f"afst-bench: {scenario} {mode}, torch {torch.__version__}, {torch.get_num_threads()} threads, observations included")
+    print(f"{'N':>5} {'decisions/s':>12} {'sim s/wall s':>13} {'step ms':>8} {'reset ms/robot':>15} {'reset share':>12}")
+    rows = []
+    for n in sizes:
+        r = bench_env(n, scenario, mode, seconds)
+        rows.append(r)
+        print(f"{n:>5} {r['decisions_per_s']:>12.0f} {r['sim_s_per_wall_s']:>13.0f} {r['step_ms']:>8.2f} {r['reset_ms']:>15.2f} {r['reset_share']:>11.1%}")
+    return rows

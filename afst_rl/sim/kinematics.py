@@ -1,0 +1,49 @@
+"""Exact circular-arc kinematics of a differential-drive robot (closed form, not Euler)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+
+def wrap_angle(theta: torch.Tensor) -> torch.Tensor:
+    """Wrap angles [rad] to (-pi, pi]."""
+    return math.pi - torch.remainder(math.pi - theta, 2 * math.pi)
+
+
+def arc_xy(pose: torch.Tensor, v: torch.Tensor, w: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """Position only of :func:`arc_pose`: [N, M, 2] for t [N, M] (cheaper, for sampling arcs)."""
+    x, y, th = pose[:, 0:1], pose[:, 1:2], pose[:, 2:3]
+    half = 0.5 * w[:, None] * t
+    chord = v[:, None] * t * torch.sinc(half * (1.0 / math.pi))
+    heading = th + half
+    return torch.stack([x + chord * torch.cos(heading), y + chord * torch.sin(heading)], dim=-1)
+
+
+def arc_pose(pose: torch.Tensor, v: torch.Tensor, w: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """Pose after driving (v, w) for time t from ``pose``.
+
+    The chord of the arc has length ``v t sinc(w t / 2)`` and direction ``theta + w t / 2``, which
+    is exact for every w, including w = 0 (straight line) and v = 0 (turn on the spot).
+
+    Args:
+        pose: [N, 3] (x, y, theta) [m, m, rad].
+        v: [N] translational velocity [m/s].
+        w: [N] rotational velocity [rad/s].
+        t: [N] or [N, M] durations [s].
+
+    Returns:
+        [N, 3] or [N, M, 3] poses, theta wrapped to (-pi, pi].
+    """
+    extra = t.dim() - 1
+    shape = (-1,) + (1,) * extra
+    x, y, th = (pose[:, i].reshape(shape) for i in range(3))
+    v = v.reshape(shape)
+    w = w.reshape(shape)
+    half = 0.5 * w * t
+    chord = v * t * torch.sinc(half / math.pi)
+    heading = th + half
+    return torch.stack(
+        [x + chord * torch.cos(heading), y + chord * torch.sin(heading), wrap_angle(th + w * t)], dim=-1
+    )
