@@ -27,7 +27,11 @@ def _scenario_from_args(a):
 
     if a.map:
         path = Path(a.map)
-        grid = GridMap.from_ros_yaml(path) if path.suffix in (".yaml", ".yml") else GridMap.from_image(path, a.resolution)
+        grid = (
+            GridMap.from_ros_yaml(path)
+            if path.suffix in (".yaml", ".yml")
+            else GridMap.from_image(path, a.resolution)
+        )
         start = None if a.start is None else [float(v) for v in a.start]
         goal = None if a.goal is None else [float(v) for v in a.goal]
         return FromMap(grid, start=start, goal=goal)
@@ -59,7 +63,17 @@ def render(argv: list[str] | None = None) -> None:
         policy = load_policy(a.checkpoint)
     traj = record_episode(env, policy)
     outcome = "arrived" if traj.arrived else ("collision" if traj.collided else "timeout")
-    img = render_trajectory(traj.episode.grid_map, arc_points(traj.poses[:-1], traj.commands), traj.poses[:-1, :2], traj.episode.start, traj.episode.goal, env.robot.radius, env.goal_radius, traj.collided, f"{scenario.name} seed {a.seed}: {outcome}, {traj.decisions} decisions")
+    img = render_trajectory(
+        traj.episode.grid_map,
+        arc_points(traj.poses[:-1], traj.commands),
+        traj.poses[:-1, :2],
+        traj.episode.start,
+        traj.episode.goal,
+        env.robot.radius,
+        env.goal_radius,
+        traj.collided,
+        f"{scenario.name} seed {a.seed}: {outcome}, {traj.decisions} decisions",
+    )
     print(save_png(img, a.out))
 
 
@@ -85,7 +99,17 @@ def demo(argv: list[str] | None = None) -> None:
         traj = record_episode(env, policy)
         outcome = "arrived" if traj.arrived else ("collision" if traj.collided else "timeout")
         title = f"{name}: {outcome}, {traj.decisions} decisions, mean d {np.mean(traj.commands[:, 2]):.2f} s"
-        img = render_trajectory(traj.episode.grid_map, arc_points(traj.poses[:-1], traj.commands), traj.poses[:-1, :2], traj.episode.start, traj.episode.goal, env.robot.radius, env.goal_radius, traj.collided, title)
+        img = render_trajectory(
+            traj.episode.grid_map,
+            arc_points(traj.poses[:-1], traj.commands),
+            traj.poses[:-1, :2],
+            traj.episode.start,
+            traj.episode.goal,
+            env.robot.radius,
+            env.goal_radius,
+            traj.collided,
+            title,
+        )
         print(f"{save_png(img, Path(a.out) / f'{name}.png')}  {title}")
 
 

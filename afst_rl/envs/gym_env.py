@@ -14,7 +14,16 @@ import torch
 from afst_rl import keys
 from afst_rl.envs.navigation import NavigationEnv
 
-INFO_KEYS = (keys.DURATION, keys.COLLISION, keys.ARRIVAL, keys.PATH_LENGTH, keys.SIM_TIME, keys.DECISIONS, keys.POSE, keys.EPISODE)
+INFO_KEYS = (
+    keys.DURATION,
+    keys.COLLISION,
+    keys.ARRIVAL,
+    keys.PATH_LENGTH,
+    keys.SIM_TIME,
+    keys.DECISIONS,
+    keys.POSE,
+    keys.EPISODE,
+)
 
 
 class NavigationGymEnv(gym.Env):
@@ -33,7 +42,9 @@ class NavigationGymEnv(gym.Env):
             }
         )
         spec = self.core.action_spec
-        self.action_space = gym.spaces.Box(spec.space.low[0].numpy(), spec.space.high[0].numpy(), (3,), np.float32)
+        self.action_space = gym.spaces.Box(
+            spec.space.low[0].numpy(), spec.space.high[0].numpy(), (3,), np.float32
+        )
         self.render_mode = render_mode
         self._td = None
         self._path: list[np.ndarray] = []
@@ -75,5 +86,7 @@ class NavigationGymEnv(gym.Env):
 
         ep = self.core.current_episode(0)
         poses = np.array(self._path)
-        img = render_trajectory(ep.grid_map, poses[:, :2], poses[:, :2], ep.start, ep.goal, self.core.robot.radius)
+        img = render_trajectory(
+            ep.grid_map, poses[:, :2], poses[:, :2], ep.start, ep.goal, self.core.robot.radius
+        )
         return img[..., ::-1].copy()

@@ -16,7 +16,14 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from afst_rl import keys
-from afst_rl.sim import ClearanceField, LocalMapRasterizer, RobotSpec, beam_angles, cast_rays, sweep_arc
+from afst_rl.sim import (
+    ClearanceField,
+    LocalMapRasterizer,
+    RobotSpec,
+    beam_angles,
+    cast_rays,
+    sweep_arc,
+)
 from afst_rl.world import Episode, Scenario, make_scenario
 
 MODES = ("mode1", "mode2")
@@ -103,12 +110,18 @@ class NavigationEnv(EnvBase):
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.robot = robot or RobotSpec()
         self.reward_params = reward or RewardSpec()
-        self.scenario = make_scenario(scenario, robot_radius=self.robot.radius, **(scenario_kwargs or {}))
+        self.scenario = make_scenario(
+            scenario, robot_radius=self.robot.radius, **(scenario_kwargs or {})
+        )
         self.num_envs = num_envs
         self.mode = mode
         self.control_interval = float(control_interval)
         if max_decisions is None:
-            max_decisions = 200 if mode == "mode1" else math.ceil(200 * self.reward_params.tau_tp / control_interval)
+            max_decisions = (
+                200
+                if mode == "mode1"
+                else math.ceil(200 * self.reward_params.tau_tp / control_interval)
+            )
         if not (isinstance(max_decisions, int) and max_decisions >= 1):
             raise ValueError(f"max_decisions must be a positive integer, got {max_decisions!r}")
         self.max_decisions = max_decisions
@@ -117,7 +130,9 @@ class NavigationEnv(EnvBase):
         self.max_duration = float(max_duration)
         self.laser_range = float(laser_range)
         self.angles = beam_angles(n_beams)
-        self.rasterizer = LocalMapRasterizer(n_beams, max_range=laser_range, robot_radius=self.robot.radius)
+        self.rasterizer = LocalMapRasterizer(
+            n_beams, max_range=laser_range, robot_radius=self.robot.radius
+        )
         self.seed = int(seed)
         self._next_episode = 0
         self.episodes: list[Episode | None] = [None] * num_envs
@@ -152,7 +167,10 @@ class NavigationEnv(EnvBase):
         )
         self.reward_spec = Unbounded(shape=(n, 1))
         self.done_spec = Composite(
-            {k: Categorical(2, shape=(n, 1), dtype=torch.bool) for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)},
+            {
+                k: Categorical(2, shape=(n, 1), dtype=torch.bool)
+                for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)
+            },
             shape=(n,),
         )
 
@@ -161,7 +179,12 @@ class NavigationEnv(EnvBase):
         h, w = self.scenario.map_shape
         m = 1 if self.scenario.shares_map else n
         first = self.scenario.episode(self.seed, 0)
-        self.field = ClearanceField(torch.zeros(m, 1, h, w), first.grid_map.resolution, first.grid_map.origin, shared=self.scenario.shares_map)
+        self.field = ClearanceField(
+            torch.zeros(m, 1, h, w),
+            first.grid_map.resolution,
+            first.grid_map.origin,
+            shared=self.scenario.shares_map,
+        )
         if self.scenario.shares_map:
             self.field.clearance[0, 0] = torch.from_numpy(first.grid_map.clearance)
         self.pose = torch.zeros(n, 3)
@@ -188,14 +211,18 @@ class NavigationEnv(EnvBase):
         local_map = self.rasterizer(ranges)
         rel = goal - pose[:, :2]
         c, s = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
-        goal_local = torch.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], dim=-1)
+        goal_local = torch.stack(
+            [c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], dim=-1
+        )
         if idx is None:
             self.local_map, self.goal_local = local_map, goal_local
         else:  # out of place: tensors handed out earlier must not change
             self.local_map = self.local_map.index_put((idx,), local_map)
             self.goal_local = self.goal_local.index_put((idx,), goal_local)
 
-    def _output(self, duration: torch.Tensor, collided: torch.Tensor, arrived: torch.Tensor) -> dict:
+    def _output(
+        self, duration: torch.Tensor, collided: torch.Tensor, arrived: torch.Tensor
+    ) -> dict:
         return {
             keys.LOCAL_MAP: self.local_map,
             keys.GOAL: self.goal_local,
@@ -213,7 +240,9 @@ class NavigationEnv(EnvBase):
     # ------------------------------------------------------------------ reset / step
     def _load_episode(self, i: int, episode: Episode) -> None:
         if episode.grid_map.shape != self.scenario.map_shape:
-            raise ValueError(f"episode map shape {episode.grid_map.shape} != scenario map shape {self.scenario.map_shape}")
+            raise ValueError(
+                f"episode map shape {episode.grid_map.shape} != scenario map shape {self.scenario.map_shape}"
+            )
         if not self.field.shared:
             self.field.clearance[i, 0] = torch.from_numpy(episode.grid_map.clearance)
         self.episodes[i] = episode
@@ -238,14 +267,21 @@ class NavigationEnv(EnvBase):
         n = self.num_envs
         false = torch.zeros(n, dtype=torch.bool)
         out = self._output(torch.zeros(n), false, false)
-        out.update({k: torch.zeros(n, 1, dtype=torch.bool) for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)})
+        out.update(
+            {
+                k: torch.zeros(n, 1, dtype=torch.bool)
+                for k in (keys.DONE, keys.TERMINATED, keys.TRUNCATED)
+            }
+        )
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
     def clip_action(self, action: torch.Tensor) -> torch.Tensor:
         """Validate and clip a base action [N, 3] to the robot's limits (see class docstring)."""
         if not torch.isfinite(action).all():
             bad = (~torch.isfinite(action)).any(-1).nonzero().squeeze(-1).tolist()
-            raise ValueError(f"action contains NaN or inf for robot(s) {bad}: {action[bad].tolist()}; check the policy output")
+            raise ValueError(
+                f"action contains NaN or inf for robot(s) {bad}: {action[bad].tolist()}; check the policy output"
+            )
         r = self.robot
         low = torch.tensor([0.0, -r.max_ang_vel, 0.0], dtype=action.dtype)
         high = torch.tensor([r.max_lin_vel, r.max_ang_vel, self.max_duration], dtype=action.dtype)
@@ -257,7 +293,9 @@ class NavigationEnv(EnvBase):
         if self.mode == "mode2":
             d = d.clamp(max=self.control_interval)
         before = torch.linalg.vector_norm(self.goal_world - self.pose[:, :2], dim=-1)
-        res = sweep_arc(self.field, self.pose, v, w, d, self.goal_world, self.robot.radius, self.goal_radius)
+        res = sweep_arc(
+            self.field, self.pose, v, w, d, self.goal_world, self.robot.radius, self.goal_radius
+        )
         self.pose = res.pose
         self.path_length = self.path_length + res.distance
         self.sim_time = self.sim_time + res.tau
@@ -272,7 +310,9 @@ class NavigationEnv(EnvBase):
             - p.decision * p.tau_tp
         )
         terminated = res.arrived | res.collided
-        truncated = ~terminated & ((self.decisions >= self.max_decisions) | (self.sim_time >= self.max_sim_time))
+        truncated = ~terminated & (
+            (self.decisions >= self.max_decisions) | (self.sim_time >= self.max_sim_time)
+        )
         self._observe()
         out = self._output(res.tau, res.collided, res.arrived)
         out[keys.REWARD] = reward.unsqueeze(-1)
@@ -288,4 +328,3 @@ class NavigationEnv(EnvBase):
         if ep is None:
             raise RuntimeError("call reset() before asking for episodes")
         return ep
-

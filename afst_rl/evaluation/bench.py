@@ -10,7 +10,13 @@ from afst_rl.envs import NavigationEnv
 from afst_rl.transforms import tp_to_base
 
 
-def bench_env(num_envs: int, scenario: str = "sparse", mode: str = "mode1", seconds: float = 3.0, seed: int = 0) -> dict:
+def bench_env(
+    num_envs: int,
+    scenario: str = "sparse",
+    mode: str = "mode1",
+    seconds: float = 3.0,
+    seed: int = 0,
+) -> dict:
     """Step ``num_envs`` robots with untrained-AFST-like actions (raw ~ N(0.3, 0.5) through the
     TP-space transform) for about ``seconds`` of wall time, resetting robots whose episode ended.
 
@@ -56,12 +62,20 @@ def bench_env(num_envs: int, scenario: str = "sparse", mode: str = "mode1", seco
     }
 
 
-def main(sizes=(1, 16, 256), seconds: float = 3.0, scenario: str = "sparse", mode: str = "mode1") -> list[dict]:
-    print(f"afst-bench: {scenario} {mode}, torch {torch.__version__}, {torch.get_num_threads()} threads, observations included")
-    print(f"{'N':>5} {'decisions/s':>12} {'sim s/wall s':>13} {'step ms':>8} {'reset ms/robot':>15} {'reset share':>12}")
+def main(
+    sizes=(1, 16, 256), seconds: float = 3.0, scenario: str = "sparse", mode: str = "mode1"
+) -> list[dict]:
+    print(
+        f"afst-bench: {scenario} {mode}, torch {torch.__version__}, {torch.get_num_threads()} threads, observations included"
+    )
+    print(
+        f"{'N':>5} {'decisions/s':>12} {'sim s/wall s':>13} {'step ms':>8} {'reset ms/robot':>15} {'reset share':>12}"
+    )
     rows = []
     for n in sizes:
         r = bench_env(n, scenario, mode, seconds)
         rows.append(r)
-        print(f"{n:>5} {r['decisions_per_s']:>12.0f} {r['sim_s_per_wall_s']:>13.0f} {r['step_ms']:>8.2f} {r['reset_ms']:>15.2f} {r['reset_share']:>11.1%}")
+        print(
+            f"{n:>5} {r['decisions_per_s']:>12.0f} {r['sim_s_per_wall_s']:>13.0f} {r['step_ms']:>8.2f} {r['reset_ms']:>15.2f} {r['reset_share']:>11.1%}"
+        )
     return rows

@@ -53,7 +53,9 @@ def render_trajectory(
     h, w = grid_map.shape
     scale = max_side / max(h, w)
     img = np.where(grid_map.occupancy[..., None] > 0, 60, 255).astype(np.uint8).repeat(3, axis=2)
-    img = cv2.resize(img, (int(round(w * scale)), int(round(h * scale))), interpolation=cv2.INTER_NEAREST)
+    img = cv2.resize(
+        img, (int(round(w * scale)), int(round(h * scale))), interpolation=cv2.INTER_NEAREST
+    )
     px_per_m = scale / grid_map.resolution
 
     def to_px(xy: np.ndarray) -> np.ndarray:
@@ -62,23 +64,41 @@ def render_trajectory(
 
     def circle(xy, radius_m, color, thickness=-1):
         c = to_px(xy[:2])
-        cv2.circle(img, (int(round(c[0])), int(round(c[1]))), max(2, int(round(radius_m * px_per_m))), color, thickness, cv2.LINE_AA)
+        cv2.circle(
+            img,
+            (int(round(c[0])), int(round(c[1]))),
+            max(2, int(round(radius_m * px_per_m))),
+            color,
+            thickness,
+            cv2.LINE_AA,
+        )
 
     circle(goal, goal_radius, GOAL_COLOR, 2)
     circle(goal, 0.05, GOAL_COLOR)
     if len(path) > 1:
         pts = np.round(to_px(path)).astype(np.int32).reshape(-1, 1, 2)
-        cv2.polylines(img, [pts], False, PATH_COLOR, max(1, int(round(0.04 * px_per_m))), cv2.LINE_AA)
+        cv2.polylines(
+            img, [pts], False, PATH_COLOR, max(1, int(round(0.04 * px_per_m))), cv2.LINE_AA
+        )
     for p in planning_points:
         circle(p, 0.04, POINT_COLOR)
     circle(start, robot_radius, START_COLOR, 2)
     tip = np.asarray(start[:2]) + robot_radius * np.array([np.cos(start[2]), np.sin(start[2])])
     a, b = to_px(start[:2]), to_px(tip)
-    cv2.line(img, tuple(int(round(x)) for x in a), tuple(int(round(x)) for x in b), START_COLOR, 2, cv2.LINE_AA)
+    cv2.line(
+        img,
+        tuple(int(round(x)) for x in a),
+        tuple(int(round(x)) for x in b),
+        START_COLOR,
+        2,
+        cv2.LINE_AA,
+    )
     if collided and len(path):
         circle(path[-1], robot_radius, COLLISION_COLOR, 2)
     if title:
-        cv2.putText(img, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1, cv2.LINE_AA)
+        cv2.putText(
+            img, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1, cv2.LINE_AA
+        )
     return img
 
 

@@ -13,7 +13,9 @@ from afst_rl import keys
 from afst_rl.envs import NavigationEnv
 from afst_rl.world import Episode
 
-BaseActionPolicy = Callable[[TensorDictBase], torch.Tensor]  # observation TD [N] -> (v, w, d) [N, 3]
+BaseActionPolicy = Callable[
+    [TensorDictBase], torch.Tensor
+]  # observation TD [N] -> (v, w, d) [N, 3]
 
 
 @dataclass
@@ -36,12 +38,16 @@ class Trajectory:
         return len(self.commands)
 
 
-def greedy_policy(td: TensorDictBase, max_lin_vel: float = 0.6, max_ang_vel: float = 0.9, duration: float = 0.4) -> torch.Tensor:
+def greedy_policy(
+    td: TensorDictBase, max_lin_vel: float = 0.6, max_ang_vel: float = 0.9, duration: float = 0.4
+) -> torch.Tensor:
     """Scripted baseline-free policy: turn towards the goal, drive when roughly facing it."""
     goal = td[keys.GOAL]
     heading_error = torch.atan2(goal[:, 1], goal[:, 0])
     w = (1.5 * heading_error).clamp(-max_ang_vel, max_ang_vel)
-    v = torch.where(heading_error.abs() < 0.6, torch.full_like(w, max_lin_vel), torch.full_like(w, 0.05))
+    v = torch.where(
+        heading_error.abs() < 0.6, torch.full_like(w, max_lin_vel), torch.full_like(w, 0.05)
+    )
     return torch.stack([v, w, torch.full_like(v, duration)], dim=-1)
 
 

@@ -7,4 +7,14 @@ from afst_rl.sim.local_map import LocalMapRasterizer
 from afst_rl.sim.robot import RobotSpec
 from afst_rl.sim.sweep import ArcResult, sweep_arc
 
-__all__ = ["ClearanceField", "arc_pose", "wrap_angle", "cast_rays", "LocalMapRasterizer", "RobotSpec", "ArcResult", "beam_angles", "sweep_arc"]
+__all__ = [
+    "ClearanceField",
+    "arc_pose",
+    "wrap_angle",
+    "cast_rays",
+    "LocalMapRasterizer",
+    "RobotSpec",
+    "ArcResult",
+    "beam_angles",
+    "sweep_arc",
+]

@@ -18,7 +18,13 @@ class ClearanceField:
         shared: one map ([1, 1, H, W]) used by every robot. Defaults to False.
     """
 
-    def __init__(self, clearance: torch.Tensor, resolution: float, origin: tuple[float, float], shared: bool = False) -> None:
+    def __init__(
+        self,
+        clearance: torch.Tensor,
+        resolution: float,
+        origin: tuple[float, float],
+        shared: bool = False,
+    ) -> None:
         if clearance.dim() != 4 or clearance.shape[1] != 1:
             raise ValueError(f"clearance must be [M, 1, H, W], got {tuple(clearance.shape)}")
         if shared and clearance.shape[0] != 1:
@@ -47,13 +53,17 @@ class ClearanceField:
 
     def to_grid(self, xy: torch.Tensor) -> torch.Tensor:
         """World points [..., 2] [m] -> grid_sample coordinates [..., 2]."""
-        return torch.stack([xy[..., 0] * self._sx + self._bx, xy[..., 1] * self._sy + self._by], dim=-1)
+        return torch.stack(
+            [xy[..., 0] * self._sx + self._bx, xy[..., 1] * self._sy + self._by], dim=-1
+        )
 
     def sample_grid(self, grid: torch.Tensor) -> torch.Tensor:
         """Clearance at grid_sample coordinates [N, P, 2] -> [N, P] [m] (bilinear)."""
         n, p, _ = grid.shape
         grid = grid.reshape(1, n * p, 1, 2) if self.shared else grid.reshape(n, p, 1, 2)
-        out = F.grid_sample(self.clearance, grid, mode="bilinear", padding_mode="zeros", align_corners=True)
+        out = F.grid_sample(
+            self.clearance, grid, mode="bilinear", padding_mode="zeros", align_corners=True
+        )
         return out.reshape(n, p)
 
     def sample(self, xy: torch.Tensor) -> torch.Tensor:

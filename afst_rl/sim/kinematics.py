@@ -45,5 +45,6 @@ def arc_pose(pose: torch.Tensor, v: torch.Tensor, w: torch.Tensor, t: torch.Tens
     chord = v * t * torch.sinc(half / math.pi)
     heading = th + half
     return torch.stack(
-        [x + chord * torch.cos(heading), y + chord * torch.sin(heading), wrap_angle(th + w * t)], dim=-1
+        [x + chord * torch.cos(heading), y + chord * torch.sin(heading), wrap_angle(th + w * t)],
+        dim=-1,
     )

@@ -32,7 +32,9 @@ def cast_rays(
     theta = pose[:, 2:3] + angles[None, :]  # [N, B]
     # March in grid_sample's normalised coordinates: g = g0 + r * g_dir.
     g0 = field.to_grid(pose[:, None, :2]).expand(-1, angles.shape[0], -1)  # [N, B, 2]
-    g_dir = torch.stack([torch.cos(theta) * field.scale[0], torch.sin(theta) * field.scale[1]], dim=-1)
+    g_dir = torch.stack(
+        [torch.cos(theta) * field.scale[0], torch.sin(theta) * field.scale[1]], dim=-1
+    )
     r = torch.zeros_like(theta)
     for _ in range(iterations):
         c = field.sample_grid(torch.addcmul(g0, r.unsqueeze(-1), g_dir))

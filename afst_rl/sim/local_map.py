@@ -29,7 +29,15 @@ class LocalMapRasterizer:
         extent: side length [m]. Defaults to 6.0 (0.125 m cells).
     """
 
-    def __init__(self, n_beams: int, fov: float = math.pi, max_range: float = 3.0, robot_radius: float = 0.17, size: int = 48, extent: float = 6.0) -> None:
+    def __init__(
+        self,
+        n_beams: int,
+        fov: float = math.pi,
+        max_range: float = 3.0,
+        robot_radius: float = 0.17,
+        size: int = 48,
+        extent: float = 6.0,
+    ) -> None:
         self.size = size
         self.cell = extent / size
         self.max_range = max_range

@@ -56,16 +56,22 @@ class _PolicyAction(Transform):
     dim = 2
 
     def __init__(self, action_key: str = "action") -> None:
-        super().__init__(in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key])
+        super().__init__(
+            in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key]
+        )
 
     def to_base(self, action: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
         if action.shape[-1] != self.dim:
-            raise ValueError(f"{type(self).__name__} expects a {self.dim}-D policy action, got shape {tuple(action.shape)}")
+            raise ValueError(
+                f"{type(self).__name__} expects a {self.dim}-D policy action, got shape {tuple(action.shape)}"
+            )
         if not torch.isfinite(action).all():
-            raise ValueError(f"{type(self).__name__}: policy action contains NaN or inf; check the policy output")
+            raise ValueError(
+                f"{type(self).__name__}: policy action contains NaN or inf; check the policy output"
+            )
         return self.to_base(action)
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
@@ -75,7 +81,9 @@ class _PolicyAction(Transform):
         input_spec = input_spec.clone()
         key = ("full_action_spec", self.in_keys_inv[0])
         base = input_spec[key]
-        input_spec[key] = Unbounded(shape=(*base.shape[:-1], self.dim), device=base.device, dtype=base.dtype)
+        input_spec[key] = Unbounded(
+            shape=(*base.shape[:-1], self.dim), device=base.device, dtype=base.dtype
+        )
         return input_spec
 
 
@@ -88,13 +96,25 @@ class TPSpaceAction(_PolicyAction):
         activation: "elu" (paper) or "relu" (-ELU ablation). Defaults to "elu".
     """
 
-    def __init__(self, tau_tp: float = 0.4, max_lin_vel: float = 0.6, max_ang_vel: float = 0.9, activation: str = "elu", action_key: str = "action") -> None:
+    def __init__(
+        self,
+        tau_tp: float = 0.4,
+        max_lin_vel: float = 0.6,
+        max_ang_vel: float = 0.9,
+        activation: str = "elu",
+        action_key: str = "action",
+    ) -> None:
         if activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {ACTIVATIONS}, got {activation!r}")
         if not tau_tp > 0:
             raise ValueError(f"tau_tp must be > 0 s, got {tau_tp}")
         super().__init__(action_key)
-        self.tau_tp, self.max_lin_vel, self.max_ang_vel, self.activation = tau_tp, max_lin_vel, max_ang_vel, activation
+        self.tau_tp, self.max_lin_vel, self.max_ang_vel, self.activation = (
+            tau_tp,
+            max_lin_vel,
+            max_ang_vel,
+            activation,
+        )
 
     def to_base(self, action: torch.Tensor) -> torch.Tensor:
         return tp_to_base(action, self.tau_tp, self.max_lin_vel, self.max_ang_vel, self.activation)
@@ -109,7 +129,13 @@ class FixedDuration(_PolicyAction):
         duration: action duration [s]. Defaults to 0.4 (CAMDRL).
     """
 
-    def __init__(self, duration: float = 0.4, max_lin_vel: float = 0.6, max_ang_vel: float = 0.9, action_key: str = "action") -> None:
+    def __init__(
+        self,
+        duration: float = 0.4,
+        max_lin_vel: float = 0.6,
+        max_ang_vel: float = 0.9,
+        action_key: str = "action",
+    ) -> None:
         if not duration > 0:
             raise ValueError(f"duration must be > 0 s, got {duration}")
         super().__init__(action_key)
@@ -132,9 +158,18 @@ class Direct3D(_PolicyAction):
 
     dim = 3
 
-    def __init__(self, min_duration: float = 0.1, max_duration: float = 2.0, max_lin_vel: float = 0.6, max_ang_vel: float = 0.9, action_key: str = "action") -> None:
+    def __init__(
+        self,
+        min_duration: float = 0.1,
+        max_duration: float = 2.0,
+        max_lin_vel: float = 0.6,
+        max_ang_vel: float = 0.9,
+        action_key: str = "action",
+    ) -> None:
         if not 0 <= min_duration < max_duration:
-            raise ValueError(f"need 0 <= min_duration < max_duration, got {min_duration}, {max_duration}")
+            raise ValueError(
+                f"need 0 <= min_duration < max_duration, got {min_duration}, {max_duration}"
+            )
         super().__init__(action_key)
         self.min_duration, self.max_duration = min_duration, max_duration
         self.max_lin_vel, self.max_ang_vel = max_lin_vel, max_ang_vel
@@ -142,5 +177,7 @@ class Direct3D(_PolicyAction):
     def to_base(self, action: torch.Tensor) -> torch.Tensor:
         v = self.max_lin_vel * torch.sigmoid(action[..., 0])
         w = self.max_ang_vel * torch.tanh(action[..., 1])
-        d = self.min_duration + (self.max_duration - self.min_duration) * torch.sigmoid(action[..., 2])
+        d = self.min_duration + (self.max_duration - self.min_duration) * torch.sigmoid(
+            action[..., 2]
+        )
         return torch.stack([v, w, d], dim=-1)

@@ -24,10 +24,14 @@ class MapError(ValueError):
 
 def _read_gray(path: Path) -> np.ndarray:
     if not path.is_file():
-        raise MapError(f"map image not found: '{path}' (check the path, or the 'image:' entry of the YAML)")
+        raise MapError(
+            f"map image not found: '{path}' (check the path, or the 'image:' entry of the YAML)"
+        )
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None:
-        raise MapError(f"cannot read map image '{path}': not an image OpenCV can decode (use PGM or PNG)")
+        raise MapError(
+            f"cannot read map image '{path}': not an image OpenCV can decode (use PGM or PNG)"
+        )
     if image.ndim == 3:
         if image.shape[2] == 4:
             image = cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY)
@@ -44,9 +48,13 @@ def _check_resolution(resolution: float) -> float:
     try:
         resolution = float(resolution)
     except (TypeError, ValueError) as err:
-        raise MapError(f"resolution must be a number of metres per pixel, got {resolution!r}") from err
+        raise MapError(
+            f"resolution must be a number of metres per pixel, got {resolution!r}"
+        ) from err
     if not np.isfinite(resolution) or resolution <= 0:
-        raise MapError(f"resolution must be a positive number of metres per pixel, got {resolution}")
+        raise MapError(
+            f"resolution must be a positive number of metres per pixel, got {resolution}"
+        )
     return resolution
 
 
@@ -71,7 +79,9 @@ class GridMap:
     def __post_init__(self) -> None:
         occ = np.asarray(self.occupancy)
         if occ.ndim != 2 or occ.shape[0] < 2 or occ.shape[1] < 2:
-            raise MapError(f"occupancy must be a 2-D array of at least 2x2 cells, got shape {occ.shape}")
+            raise MapError(
+                f"occupancy must be a 2-D array of at least 2x2 cells, got shape {occ.shape}"
+            )
         object.__setattr__(self, "occupancy", (occ != 0).astype(np.uint8))
         object.__setattr__(self, "resolution", _check_resolution(self.resolution))
         ox, oy = (float(v) for v in self.origin)
@@ -116,7 +126,9 @@ class GridMap:
         except yaml.YAMLError as err:
             raise MapError(f"malformed map YAML '{path}': {err}") from err
         if not isinstance(meta, dict):
-            raise MapError(f"malformed map YAML '{path}': expected a mapping of keys, got {type(meta).__name__}")
+            raise MapError(
+                f"malformed map YAML '{path}': expected a mapping of keys, got {type(meta).__name__}"
+            )
         missing = [k for k in ("image", "resolution", "origin") if k not in meta]
         if missing:
             raise MapError(f"map YAML '{path}' lacks required key(s) {missing} (map_server format)")
@@ -125,7 +137,9 @@ class GridMap:
         if not isinstance(origin, (list, tuple)) or len(origin) not in (2, 3):
             raise MapError(f"map YAML '{path}': origin must be [x, y, yaw], got {origin!r}")
         if len(origin) == 3 and abs(float(origin[2])) > 1e-9:
-            raise MapError(f"map YAML '{path}': origin yaw {origin[2]} is not supported; rotate the image instead")
+            raise MapError(
+                f"map YAML '{path}': origin yaw {origin[2]} is not supported; rotate the image instead"
+            )
         negate = int(meta.get("negate", 0))
         occupied_thresh = float(meta.get("occupied_thresh", 0.65))
         free_thresh = float(meta.get("free_thresh", 0.196))
@@ -144,7 +158,12 @@ class GridMap:
         else:
             p = image / 255.0 if negate else (255.0 - image) / 255.0
             occupancy = ~(p < free_thresh)  # occupied and unknown both block
-        return cls(occupancy.astype(np.uint8), resolution, (float(origin[0]), float(origin[1])), name=path.stem)
+        return cls(
+            occupancy.astype(np.uint8),
+            resolution,
+            (float(origin[0]), float(origin[1])),
+            name=path.stem,
+        )
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -209,7 +228,13 @@ class GridMap:
         xy = np.asarray(xy, dtype=np.float64)
         rc = np.rint(self.world_to_pixel(xy)).astype(np.int64)
         h, w = self.shape
-        inside = self.contains(xy) & (rc[..., 0] >= 0) & (rc[..., 0] < h) & (rc[..., 1] >= 0) & (rc[..., 1] < w)
+        inside = (
+            self.contains(xy)
+            & (rc[..., 0] >= 0)
+            & (rc[..., 0] < h)
+            & (rc[..., 1] >= 0)
+            & (rc[..., 1] < w)
+        )
         r = np.clip(rc[..., 0], 0, h - 1)
         c = np.clip(rc[..., 1], 0, w - 1)
         return np.where(inside, self.clearance[r, c], -np.inf)

@@ -42,7 +42,9 @@ class Episode:
 
 def _rng(name: str, *parts: int) -> np.random.Generator:
     """Generator fixed by a name and non-negative integers (seed, index, ...)."""
-    return np.random.default_rng(np.random.SeedSequence([zlib.crc32(name.encode()), *(int(p) for p in parts)]))
+    return np.random.default_rng(
+        np.random.SeedSequence([zlib.crc32(name.encode()), *(int(p) for p in parts)])
+    )
 
 
 class Scenario(ABC):
@@ -95,10 +97,14 @@ class _DrawnScenario(Scenario):
     random_side = False  # rotate the start/goal regions by k * 90 deg per episode
     min_goal_distance = 3.0  # [m] for free start/goal sampling
 
-    def __init__(self, robot_radius: float = 0.17, margin: float = 0.05, episodes_per_layout: int = 4) -> None:
+    def __init__(
+        self, robot_radius: float = 0.17, margin: float = 0.05, episodes_per_layout: int = 4
+    ) -> None:
         super().__init__(robot_radius, margin)
         if not (isinstance(episodes_per_layout, int) and episodes_per_layout >= 1):
-            raise ValueError(f"episodes_per_layout must be a positive integer, got {episodes_per_layout!r}")
+            raise ValueError(
+                f"episodes_per_layout must be a positive integer, got {episodes_per_layout!r}"
+            )
         self.episodes_per_layout = episodes_per_layout
         self._layouts: dict[tuple[int, int, int], GridMap] = {}
 
@@ -141,7 +147,13 @@ class _DrawnScenario(Scenario):
                 cv2.circle(img, (col, row), max(1, int(round(a / 2 / RESOLUTION))), 1, thickness=-1)
             else:
                 angle = float(rng.uniform(0, 180))
-                box = cv2.boxPoints(((cx / RESOLUTION, self.map_shape[0] - cy / RESOLUTION), (a / RESOLUTION, b / RESOLUTION), angle))
+                box = cv2.boxPoints(
+                    (
+                        (cx / RESOLUTION, self.map_shape[0] - cy / RESOLUTION),
+                        (a / RESOLUTION, b / RESOLUTION),
+                        angle,
+                    )
+                )
                 cv2.fillPoly(img, [np.round(box).astype(np.int32)], 1)
 
     @abstractmethod
@@ -154,7 +166,9 @@ class _DrawnScenario(Scenario):
         if not self.random_side:
             return self.start_region, self.goal_region
         k = int(rng.integers(4))
-        return _rotate_region(self.start_region, k, self.size), _rotate_region(self.goal_region, k, self.size)
+        return _rotate_region(self.start_region, k, self.size), _rotate_region(
+            self.goal_region, k, self.size
+        )
 
     def layout(self, seed: int, layout_index: int, attempt: int = 0) -> GridMap:
         """The ``layout_index``-th map of the stream fixed by ``seed`` (recent ones cached);
@@ -178,12 +192,16 @@ class _DrawnScenario(Scenario):
         for attempt in range(MAX_LAYOUT_TRIES):
             grid = self.layout(seed, base, attempt)
             start_region, goal_region = self._regions(rng)
-            pair = _sample_pair(grid, rng, self._clear, start_region, goal_region, self.min_goal_distance)
+            pair = _sample_pair(
+                grid, rng, self._clear, start_region, goal_region, self.min_goal_distance
+            )
             if pair is not None:
                 start_xy, goal = pair
                 start = np.array([start_xy[0], start_xy[1], rng.uniform(-np.pi, np.pi)])
                 return Episode(grid, start, goal, index)
-        raise RuntimeError(f"{self.name}: no reachable start/goal after {MAX_LAYOUT_TRIES} layouts (seed {seed}, index {index})")
+        raise RuntimeError(
+            f"{self.name}: no reachable start/goal after {MAX_LAYOUT_TRIES} layouts (seed {seed}, index {index})"
+        )
 
 
 def _rotate_region(region, k: int, size: float):
@@ -282,8 +300,12 @@ class Spiral(_DrawnScenario):
     def _draw(self, rng):
         img = self._blank()
         for wall in [
-            (1.0, 1.0, 5.0, 1.0), (1.0, 1.0, 1.0, 5.0), (1.0, 5.0, 5.0, 5.0),  # outer ring, open east
-            (2.2, 2.0, 4.0, 2.0), (4.0, 2.0, 4.0, 4.0), (2.2, 4.0, 4.0, 4.0),  # inner ring, open west
+            (1.0, 1.0, 5.0, 1.0),
+            (1.0, 1.0, 1.0, 5.0),
+            (1.0, 5.0, 5.0, 5.0),  # outer ring, open east
+            (2.2, 2.0, 4.0, 2.0),
+            (4.0, 2.0, 4.0, 4.0),
+            (2.2, 4.0, 4.0, 4.0),  # inner ring, open west
         ]:
             self._wall(img, *wall)
         self._random_obstacles(img, rng, 5, (0.15, 0.25), (0.3, 5.7, 0.3, 5.7))
@@ -336,7 +358,15 @@ class FromMap(Scenario):
     name = "from_map"
     shares_map = True
 
-    def __init__(self, grid_map: GridMap, start=None, goal=None, tasks=None, min_goal_distance: float = 2.0, **kwargs) -> None:
+    def __init__(
+        self,
+        grid_map: GridMap,
+        start=None,
+        goal=None,
+        tasks=None,
+        min_goal_distance: float = 2.0,
+        **kwargs,
+    ) -> None:
         super().__init__(**kwargs)
         if not isinstance(grid_map, GridMap):
             raise TypeError(f"from_map needs a GridMap, got {type(grid_map).__name__}")
@@ -350,12 +380,16 @@ class FromMap(Scenario):
         if tasks is not None:
             tasks = np.asarray(tasks, dtype=np.float64)
             if tasks.ndim != 2 or tasks.shape[1] != 5 or len(tasks) == 0:
-                raise ValueError(f"tasks must be rows of (x, y, yaw, goal_x, goal_y), got shape {tasks.shape}")
+                raise ValueError(
+                    f"tasks must be rows of (x, y, yaw, goal_x, goal_y), got shape {tasks.shape}"
+                )
             for i, t in enumerate(tasks):
                 grid_map.check_pose(t[:2], self._clear, what=f"task {i} start")
                 grid_map.check_pose(t[3:5], self._clear, what=f"task {i} goal")
                 if not grid_map.reachable(t[:2], t[3:5], self._clear):
-                    raise MapError(f"task {i}: the goal ({t[3]:.2f}, {t[4]:.2f}) cannot be reached from the start ({t[0]:.2f}, {t[1]:.2f}) by a robot of radius {self.robot_radius} m")
+                    raise MapError(
+                        f"task {i}: the goal ({t[3]:.2f}, {t[4]:.2f}) cannot be reached from the start ({t[0]:.2f}, {t[1]:.2f}) by a robot of radius {self.robot_radius} m"
+                    )
             self.tasks = tasks
 
     @property
@@ -369,9 +403,13 @@ class FromMap(Scenario):
         rng = _rng(self.name, seed, index)
         pair = _sample_pair(self.grid_map, rng, self._clear, None, None, self.min_goal_distance)
         if pair is None:
-            raise MapError(f"map '{self.grid_map.name}' has no two reachable free positions {self.min_goal_distance} m apart for a robot of radius {self.robot_radius} m")
+            raise MapError(
+                f"map '{self.grid_map.name}' has no two reachable free positions {self.min_goal_distance} m apart for a robot of radius {self.robot_radius} m"
+            )
         start_xy, goal = pair
-        return Episode(self.grid_map, np.array([*start_xy, rng.uniform(-np.pi, np.pi)]), goal, index)
+        return Episode(
+            self.grid_map, np.array([*start_xy, rng.uniform(-np.pi, np.pi)]), goal, index
+        )
 
 
 def _as_floats(value, n: int, what: str) -> list[float]:
