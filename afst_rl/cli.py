@@ -58,7 +58,7 @@ def render(argv: list[str] | None = None) -> None:
     env = NavigationEnv(scenario, num_envs=1, seed=a.seed)
     policy = greedy_policy
     if a.checkpoint:
-        from afst_rl.training.checkpoint import load_policy
+        from afst_rl.evaluation.policies import load_policy
 
         policy = load_policy(a.checkpoint)
     traj = record_episode(env, policy)
@@ -91,7 +91,7 @@ def demo(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     policy = greedy_policy
     if a.checkpoint:
-        from afst_rl.training.checkpoint import load_policy
+        from afst_rl.evaluation.policies import load_policy
 
         policy = load_policy(a.checkpoint)
     for name in PAPER_SCENARIOS:

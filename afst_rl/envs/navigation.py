@@ -195,6 +195,7 @@ class NavigationEnv(EnvBase):
         self.episode_index = torch.zeros(n, dtype=torch.int64)
         self.local_map = torch.zeros(n, 1, self.rasterizer.size, self.rasterizer.size)
         self.goal_local = torch.zeros(n, 2)
+        self.last_command = torch.zeros(n, 3)
 
     def _set_seed(self, seed: int | None) -> None:
         self.seed = 0 if seed is None else int(seed)
@@ -292,6 +293,7 @@ class NavigationEnv(EnvBase):
         v, w, d = action.unbind(-1)
         if self.mode == "mode2":
             d = d.clamp(max=self.control_interval)
+        self.last_command = torch.stack([v, w, d], dim=-1)  # executed command, [N, 3], for figures
         before = torch.linalg.vector_norm(self.goal_world - self.pose[:, :2], dim=-1)
         res = sweep_arc(
             self.field, self.pose, v, w, d, self.goal_world, self.robot.radius, self.goal_radius

@@ -1,0 +1,179 @@
+"""afst-eval: evaluate a method on scenarios with fixed seeds; print and write Table II."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from afst_rl.training.cli import CONF_DIR
+
+
+def _scenario(name: str, cfg):
+    from afst_rl.world import FromMap, GridMap, make_scenario
+
+    if name != "from_map":
+        return make_scenario(name)
+    if not cfg.map:
+        raise ValueError(
+            "scenario=from_map needs map=path/to/map.yaml (ROS map_server) or a gray image"
+        )
+    path = Path(str(cfg.map))
+    grid = (
+        GridMap.from_ros_yaml(path)
+        if path.suffix in (".yaml", ".yml")
+        else GridMap.from_image(path, cfg.resolution)
+    )
+    tasks = None
+    if cfg.tasks:
+        tasks = load_tasks(cfg.tasks)
+    start = None if cfg.start is None else list(cfg.start)
+    goal = None if cfg.goal is None else list(cfg.goal)
+    return FromMap(grid, start=start, goal=goal, tasks=tasks)
+
+
+def load_tasks(path) -> np.ndarray:
+    """CSV with columns x, y, yaw, goal_x, goal_y (header required) -> float [K, 5]."""
+    import csv
+
+    path = Path(str(path))
+    if not path.is_file():
+        raise ValueError(f"tasks file not found: '{path}'")
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    need = ["x", "y", "yaw", "goal_x", "goal_y"]
+    if not rows or any(k not in rows[0] for k in need):
+        raise ValueError(f"tasks file '{path}' must have a header with columns {need}")
+    try:
+        return np.array([[float(r[k]) for k in need] for r in rows])
+    except ValueError as err:
+        raise ValueError(f"tasks file '{path}': non-numeric value ({err})") from err
+
+
+def evaluate_method(cfg) -> list[dict]:
+    """Run cfg.method on each scenario; returns result rows (and writes figures)."""
+    from tqdm import tqdm
+
+    from afst_rl.envs import NavigationEnv
+    from afst_rl.evaluation.policies import make_policy
+    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
+    from afst_rl.evaluation.runner import run_episodes
+    from afst_rl.training.factory import make_env
+
+    loaded = make_policy(str(cfg.method), cfg.checkpoint, **dict(cfg.get("dwa") or {}))
+    names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
+    out_dir = Path(str(cfg.output_dir))
+    rows = []
+    for name in names:
+        scenario = _scenario(str(name), cfg)
+        n = int(min(cfg.episodes, cfg.num_envs))
+        if loaded.action is None:
+            env = NavigationEnv(scenario, num_envs=n, seed=int(cfg.seed), mode=str(cfg.mode))
+        else:
+            env = make_env(
+                scenario,
+                num_envs=n,
+                seed=int(cfg.seed),
+                mode=str(cfg.mode),
+                action=loaded.action,
+                track_return=False,
+            )
+        bar = tqdm(
+            total=int(cfg.episodes),
+            desc=f"{loaded.name} {scenario.name}",
+            unit="ep",
+            dynamic_ncols=True,
+        )
+        t0 = time.perf_counter()
+        summary = run_episodes(
+            env,
+            loaded.policy,
+            int(cfg.episodes),
+            deterministic=not cfg.sample,
+            record_paths=int(cfg.figures),
+            progress=lambda k: bar.update(k - bar.n),
+        )
+        bar.close()
+        wall = time.perf_counter() - t0
+        rows.append(
+            {
+                "method": loaded.name,
+                "scenario": scenario.name,
+                "episodes": summary.episodes,
+                "success_rate": summary.success_rate,
+                "reach_time": summary.reach_time,
+                "trajectory_length": summary.trajectory_length,
+                "decisions": summary.decisions,
+                "planning_time": summary.planning_time,
+                "collision_rate": summary.collision_rate,
+                "timeout_rate": summary.timeout_rate,
+                "wall_s": wall,
+            }
+        )
+        base = env.base_env if hasattr(env, "base_env") else env
+        for rec in summary.records[: int(cfg.figures)]:
+            if rec.poses is None or rec.commands is None:
+                continue
+            ep = scenario.episode(int(cfg.seed), rec.index)
+            outcome = "arrived" if rec.arrived else ("collision" if rec.collided else "timeout")
+            title = f"{loaded.name} {scenario.name} #{rec.index}: {outcome}, {rec.decisions} decisions, {rec.sim_time:.1f} s"
+            img = render_trajectory(
+                ep.grid_map,
+                arc_points(rec.poses[:-1], rec.commands),
+                rec.poses[:-1, :2],
+                ep.start,
+                ep.goal,
+                base.robot.radius,
+                base.goal_radius,
+                rec.collided,
+                title,
+            )
+            save_png(img, out_dir / "figures" / f"{scenario.name}_{rec.index:03d}.png")
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    import hydra
+    from omegaconf import DictConfig
+
+    from afst_rl.evaluation.tables import markdown_table, write_csv
+    from afst_rl.training.checkpoint import CheckpointError
+    from afst_rl.world import MapError
+
+    status = {"code": 0}
+
+    @hydra.main(config_path=str(CONF_DIR), config_name="eval", version_base="1.3")
+    def _run(cfg: DictConfig) -> None:
+        try:
+            if not (isinstance(cfg.episodes, int) and cfg.episodes >= 1):
+                raise ValueError(f"episodes must be a positive integer, got {cfg.episodes!r}")
+            t0 = time.perf_counter()
+            rows = evaluate_method(cfg)
+        except (ValueError, CheckpointError, MapError, OSError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            status["code"] = 2
+            return
+        out = Path(str(cfg.output_dir))
+        write_csv(rows, out / "results.csv")
+        table = markdown_table(rows)
+        (out / "results.md").write_text(
+            f"# {cfg.method}: {cfg.episodes} episodes per scenario, seed {cfg.seed}, {cfg.mode}\n\n"
+            + table
+        )
+        print(table)
+        total = time.perf_counter() - t0
+        print(
+            f"wrote {out / 'results.csv'}, {out / 'results.md'} and figures in {out / 'figures'} ({total:.0f} s; "
+            + ", ".join(f"{r['scenario']} {r['wall_s']:.0f} s" for r in rows)
+            + ")"
+        )
+        if any(math.isnan(r["success_rate"]) for r in rows):
+            status["code"] = 1
+
+    if argv is not None:
+        sys.argv = [sys.argv[0], *argv]
+    _run()
+    return status["code"]

@@ -1,0 +1,79 @@
+"""Policies for evaluation: learned checkpoints (AFST, CAMDRL, ablations) and the baselines.
+
+A policy here is a pair (policy, action): ``policy`` writes ``"action"`` into a TensorDict and
+``action`` is the ActionConfig of the transform the env needs (None when the policy emits the
+base action (v, omega, d) itself, as DWA does).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from afst_rl.training.checkpoint import CheckpointError, load_checkpoint, load_state
+from afst_rl.training.factory import ActionConfig
+
+LEARNED = ("afst", "camdrl", "afst-elu", "afst-egae", "afst-smdp", "afst-tp")
+BASELINES = ("dwa", "go_dwa", "sddqn")
+METHODS = LEARNED + BASELINES
+
+
+@dataclass
+class LoadedPolicy:
+    """A policy with what the env needs to run it."""
+
+    policy: object
+    action: ActionConfig | None
+    name: str
+    config: dict
+
+
+def load_learned(path: str | Path, expect_method: str | None = None) -> LoadedPolicy:
+    """Rebuild the actor of a PPO checkpoint (its config is stored inside)."""
+    from afst_rl.training.ppo import TrainConfig, build_networks
+
+    ckpt = load_checkpoint(path)
+    cfg = TrainConfig.from_dict(ckpt["config"])
+    method = cfg.method if cfg.ablation == "none" else f"{cfg.method}-{cfg.ablation}"
+    if expect_method is not None and expect_method != method:
+        raise CheckpointError(
+            f"checkpoint '{path}' holds a '{method}' policy, not '{expect_method}'; pass the matching method= or checkpoint="
+        )
+    actor, _ = build_networks(cfg)
+    load_state(actor, ckpt["policy"], "policy", path)
+    actor.eval()
+    return LoadedPolicy(actor, cfg.action, method, ckpt["config"])
+
+
+def load_policy(path: str | Path):
+    """Checkpoint -> callable mapping an observation TensorDict to base actions (v, omega, d) [N, 3]
+    with the deterministic policy mean (for figures and demos on a plain NavigationEnv)."""
+    loaded = load_learned(path)
+    transform = loaded.action.transform()
+
+    def policy(td: TensorDictBase) -> torch.Tensor:
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            raw = loaded.policy(td.clone(False))["action"]
+        return transform.to_base(raw)
+
+    return policy
+
+
+def make_policy(method: str, checkpoint: str | None = None, **baseline_kwargs) -> LoadedPolicy:
+    """Policy for ``afst-eval method=...``; learned methods need a checkpoint."""
+    if method not in METHODS:
+        raise ValueError(f"unknown method '{method}'; choose one of {list(METHODS)}")
+    if method in LEARNED or (method in ("go_dwa", "sddqn") and checkpoint):
+        if not checkpoint:
+            raise ValueError(f"method '{method}' is learned: pass checkpoint=path/to/{method}.pt")
+        if method in LEARNED:
+            return load_learned(checkpoint, expect_method=method)
+    if method == "dwa":
+        from afst_rl.baselines.dwa import DWAConfig, DWAPolicy
+
+        return LoadedPolicy(DWAPolicy(DWAConfig(**baseline_kwargs)), None, "dwa", {})
+    raise ValueError(f"method '{method}' is not available yet in this version")

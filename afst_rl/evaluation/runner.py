@@ -1,0 +1,143 @@
+"""Batched evaluation: run the first E episodes of a scenario's seeded stream with a policy.
+
+Episode i of (scenario, seed) is the same task on every run and for every batch size; a
+deterministic policy (the Gaussian mean, by default) therefore gives the same result every time.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from afst_rl import keys
+
+Policy = Callable[[TensorDictBase], TensorDictBase]  # writes "action" into the TensorDict
+
+
+@dataclass
+class EpisodeRecord:
+    """Outcome of one evaluation episode (simulated seconds, metres, wall seconds)."""
+
+    index: int
+    arrived: bool
+    collided: bool
+    timeout: bool
+    sim_time: float
+    path_length: float
+    decisions: int
+    planning_time: float
+    poses: np.ndarray | None = None  # [K + 1, 3] planning poses and end pose, when recorded
+    commands: np.ndarray | None = None  # [K, 3] executed (v, omega, tau)
+
+
+@dataclass
+class EvalSummary:
+    """Aggregate metrics of the paper's tables (reach time/length over successful episodes)."""
+
+    episodes: int
+    success_rate: float
+    collision_rate: float
+    timeout_rate: float
+    reach_time: float
+    trajectory_length: float
+    decisions: float
+    planning_time: float
+    records: list[EpisodeRecord] = field(default_factory=list, repr=False)
+
+    @classmethod
+    def from_records(cls, records: list[EpisodeRecord]) -> EvalSummary:
+        ok = [r for r in records if r.arrived]
+        n = max(len(records), 1)
+        nan = float("nan")
+        return cls(
+            episodes=len(records),
+            success_rate=len(ok) / n,
+            collision_rate=sum(r.collided for r in records) / n,
+            timeout_rate=sum(r.timeout for r in records) / n,
+            reach_time=float(np.mean([r.sim_time for r in ok])) if ok else nan,
+            trajectory_length=float(np.mean([r.path_length for r in ok])) if ok else nan,
+            decisions=float(np.mean([r.decisions for r in ok])) if ok else nan,
+            planning_time=float(np.mean([r.planning_time for r in records])) if records else nan,
+            records=records,
+        )
+
+
+def run_episodes(
+    env: EnvBase,
+    policy: Policy,
+    episodes: int,
+    deterministic: bool = True,
+    record_paths: int = 0,
+    progress: Callable[[int], None] | None = None,
+) -> EvalSummary:
+    """Run episodes 0 .. episodes-1 of ``env``'s stream (``env`` freshly seeded, any batch size).
+
+    Args:
+        env: a (possibly transformed) NavigationEnv; its robots take episode indices in order.
+        policy: TensorDict -> TensorDict with ``"action"`` (raw action if ``env`` is transformed).
+        episodes: how many episodes.
+        deterministic: act with the distribution's mode/mean instead of sampling.
+        record_paths: keep poses and commands of the first this-many episodes (for figures).
+        progress: called with the number of finished episodes after each step.
+    """
+    base = env.base_env if hasattr(env, "base_env") else env
+    n = base.num_envs
+    records: dict[int, EpisodeRecord] = {}
+    planning = torch.zeros(n, dtype=torch.float64)
+    paths: dict[int, list] = {}
+    exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+    td = env.reset()
+    for _ in range(episodes * (base.max_decisions + 1)):  # bound: every episode ends by truncation
+        idx = td[keys.EPISODE].reshape(n).tolist()
+        poses_before = td[keys.POSE].clone()
+        t0 = time.perf_counter()
+        with torch.no_grad(), set_exploration_type(exploration):
+            td = policy(td)
+        planning += (time.perf_counter() - t0) / n
+        td = env.step(td)
+        nxt = td[keys.NEXT]
+        if record_paths:
+            base_action = getattr(base, "last_command", None)
+            for i, e in enumerate(idx):
+                if e < record_paths and e not in records:
+                    entry = paths.setdefault(e, ([], []))
+                    entry[0].append(poses_before[i].numpy().copy())
+                    if base_action is not None:
+                        v, w = base_action[i, 0].item(), base_action[i, 1].item()
+                        entry[1].append([v, w, float(nxt[keys.DURATION][i, 0])])
+        done = nxt[keys.DONE].reshape(n)
+        for i in done.nonzero().squeeze(-1).tolist():
+            e = idx[i]
+            if e >= episodes or e in records:
+                continue
+            poses = commands = None
+            if e in paths:
+                poses = np.array(paths[e][0] + [nxt[keys.POSE][i].numpy().copy()])
+                commands = np.array(paths[e][1]) if paths[e][1] else None
+            records[e] = EpisodeRecord(
+                index=e,
+                arrived=bool(nxt[keys.ARRIVAL][i, 0]),
+                collided=bool(nxt[keys.COLLISION][i, 0]),
+                timeout=bool(nxt[keys.TRUNCATED][i, 0]),
+                sim_time=float(nxt[keys.SIM_TIME][i, 0]),
+                path_length=float(nxt[keys.PATH_LENGTH][i, 0]),
+                decisions=int(nxt[keys.DECISIONS][i, 0]),
+                planning_time=float(planning[i]),
+            )
+        planning[done] = 0.0
+        if progress is not None:
+            progress(len(records))
+        if len(records) >= episodes:
+            break
+        td = nxt.clone(False)
+        if done.any():
+            td["_reset"] = done.unsqueeze(-1)
+            td = env.reset(td)
+    return EvalSummary.from_records([records[e] for e in sorted(records)])

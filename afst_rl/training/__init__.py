@@ -1,0 +1,1 @@
+"""Training: PPO with EGAE over TorchRL collectors, checkpoints, loggers."""

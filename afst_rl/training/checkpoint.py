@@ -1,0 +1,65 @@
+"""Atomic checkpoints that load with ``weights_only=True``, and policies rebuilt from them."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+
+CHECKPOINT_VERSION = 1
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that is missing, unreadable or does not fit the requested networks."""
+
+
+def save_checkpoint(path: str | Path, payload: dict) -> Path:
+    """Write ``payload`` (tensors, numbers, strings, lists, dicts only) atomically.
+
+    The file is written to a temporary name in the same folder and renamed over ``path``, so an
+    interrupted save never destroys the previous checkpoint.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {"version": CHECKPOINT_VERSION, **payload}
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    """Load a checkpoint with ``weights_only=True``; clear errors for missing or foreign files."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(
+            f"checkpoint not found: '{path}' (train one with afst-train, or use checkpoints/afst.pt)"
+        )
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:
+        raise CheckpointError(f"cannot read checkpoint '{path}': {err}") from err
+    if not isinstance(payload, dict) or "policy" not in payload or "arch" not in payload:
+        raise CheckpointError(f"'{path}' is not an afst_rl checkpoint (no 'policy'/'arch' entries)")
+    return payload
+
+
+def load_state(module: torch.nn.Module, state: dict, what: str, path: str | Path = "") -> None:
+    """``module.load_state_dict(state)`` with an error that names the mismatch."""
+    try:
+        module.load_state_dict(state)
+    except RuntimeError as err:
+        first = str(err).splitlines()[0:4]
+        raise CheckpointError(
+            f"checkpoint {path} does not fit the {what} network: the architecture differs "
+            f"(check method/ablation/network settings against the checkpoint's config). {' '.join(first)}"
+        ) from err

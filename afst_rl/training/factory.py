@@ -1,0 +1,73 @@
+"""Builders that turn plain settings into envs, transforms and estimators (picklable for workers)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from torchrl.envs import Compose, RewardSum, TransformedEnv
+
+from afst_rl.envs import NavigationEnv
+from afst_rl.sim import RobotSpec
+from afst_rl.transforms import Direct3D, FixedDuration, TPSpaceAction
+
+ACTION_KINDS = ("tp", "fixed", "direct3d")
+
+
+@dataclass(frozen=True)
+class ActionConfig:
+    """Which policy-action transform feeds the env.
+
+    Args:
+        kind: "tp" (AFST TP-space), "fixed" (CAMDRL fixed duration), "direct3d" (-2D-to-3D).
+        activation: "elu" or "relu" (-ELU), for "tp". tau_tp: TP time scale [s].
+        fixed_duration: action duration of "fixed" [s]. min_duration/max_duration: range of "direct3d" [s].
+    """
+
+    kind: str = "tp"
+    activation: str = "elu"
+    tau_tp: float = 0.4
+    fixed_duration: float = 0.4
+    min_duration: float = 0.1
+    max_duration: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ACTION_KINDS:
+            raise ValueError(f"action kind must be one of {ACTION_KINDS}, got {self.kind!r}")
+
+    @property
+    def dim(self) -> int:
+        return 3 if self.kind == "direct3d" else 2
+
+    def transform(self, robot: RobotSpec | None = None):
+        robot = robot or RobotSpec()
+        if self.kind == "tp":
+            return TPSpaceAction(self.tau_tp, robot.max_lin_vel, robot.max_ang_vel, self.activation)
+        if self.kind == "fixed":
+            return FixedDuration(self.fixed_duration, robot.max_lin_vel, robot.max_ang_vel)
+        return Direct3D(self.min_duration, self.max_duration, robot.max_lin_vel, robot.max_ang_vel)
+
+    def initial_loc(self) -> list[float]:
+        """Raw-action mean the untrained policy starts at: drive straight, moderately fast."""
+        if self.kind == "tp":
+            return [0.6, 0.0]  # v_TP = 0.6 m/s: k = 1, drive v_m for tau_TP = 0.4 s
+        if self.kind == "fixed":
+            return [0.0, 0.0]
+        return [0.0, 0.0, 0.0]
+
+
+def make_env(
+    scenario: str = "sparse",
+    num_envs: int = 1,
+    seed: int = 0,
+    mode: str = "mode1",
+    action: ActionConfig | None = None,
+    track_return: bool = True,
+    **env_kwargs,
+) -> TransformedEnv:
+    """A NavigationEnv behind the policy-action transform (and an episode-return counter)."""
+    action = action or ActionConfig()
+    base = NavigationEnv(scenario, num_envs=num_envs, seed=seed, mode=mode, **env_kwargs)
+    transforms = [action.transform(base.robot)]
+    if track_return:
+        transforms.append(RewardSum())
+    return TransformedEnv(base, Compose(*transforms))

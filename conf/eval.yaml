@@ -1,0 +1,28 @@
+# afst-eval: the paper's Table II on fixed episodes (scenario + seed fix every episode).
+# Examples:  afst-eval                                   (AFST, shipped checkpoint, 5 scenarios x 500)
+#            afst-eval method=dwa scenarios=[sparse,dense] episodes=100
+#            afst-eval scenario=from_map map=path/to/map.yaml start=[x,y,yaw] goal=[x,y]
+#            afst-eval scenario=from_map map=path/to/map.yaml tasks=path/to/tasks.csv
+method: afst
+checkpoint: checkpoints/afst.pt  # ignored by dwa
+scenarios: [sparse, dense, spiral, zigzag, hybrid]
+scenario: null  # a single scenario (e.g. from_map) instead of the list
+episodes: 500
+mode: mode1
+seed: 100000  # test stream; training uses 1000 * seed + worker, validation 10000
+num_envs: 100  # robots evaluated in one batch
+sample: false  # true: sample actions instead of the policy mean
+figures: 3  # trajectory figures per scenario (first episodes)
+output_dir: outputs/eval/${method}
+map: null
+resolution: 0.05  # [m/px] for a plain image map
+start: null
+goal: null
+tasks: null
+dwa: {}  # overrides of DWAConfig fields, e.g. dwa.predict_time=3.0
+hydra:
+  run:
+    dir: ${output_dir}
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,45 @@
+# afst-train: PPO + EGAE on the sparse scenario (paper Sec. IV-V).
+# Groups: preset (cpu | paper), method (afst | camdrl), ablation (none | elu | egae | smdp | tp),
+#         collector (sync | multisync | ray), logger (csv | tensorboard).
+# Examples:  afst-train                      afst-train ablation=egae
+#            afst-train -m ablation=none,elu,egae,smdp,tp seed=0,1
+defaults:
+  - preset: cpu
+  - method: afst
+  - ablation: none
+  - collector: sync
+  - logger: csv
+  - _self_
+
+seed: 0
+scenario: sparse
+mode: mode1
+resume: null  # path to a checkpoint (last.pt) to continue from, counters included
+progress: true
+threads: 0
+eval_every: 10
+eval_episodes: 100
+eval_seed: 10000
+checkpoint_every: 5
+init_log_std: -0.5
+init_loc: null
+reward_scale: 0.01
+lmbda: 0.95
+clip_epsilon: 0.2
+entropy_coeff: 0.0
+max_grad_norm: 1.0
+normalize_advantage: true
+network:
+  channels: [8, 16, 16]
+  hidden: 128
+  goal_hidden: 64
+  map_size: 48
+
+hydra:
+  run:
+    dir: runs/${method}/${ablation}/seed${seed}
+  sweep:
+    dir: multirun/${method}
+    subdir: ${ablation}/seed${seed}
+  job:
+    chdir: false
