@@ -94,7 +94,7 @@ def evaluate_method(cfg) -> list[dict]:
             int(cfg.episodes),
             deterministic=not cfg.sample,
             record_paths=int(cfg.figures),
-            progress=lambda k: bar.update(k - bar.n),
+            progress=lambda k, bar=bar: bar.update(k - bar.n),
         )
         bar.close()
         wall = time.perf_counter() - t0

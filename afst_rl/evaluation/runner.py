@@ -130,6 +130,8 @@ def run_episodes(
                 path_length=float(nxt[keys.PATH_LENGTH][i, 0]),
                 decisions=int(nxt[keys.DECISIONS][i, 0]),
                 planning_time=float(planning[i]),
+                poses=poses,
+                commands=commands,
             )
         planning[done] = 0.0
         if progress is not None:
