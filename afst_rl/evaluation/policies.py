@@ -17,9 +17,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from afst_rl.training.checkpoint import CheckpointError, load_checkpoint, load_state
 from afst_rl.training.factory import ActionConfig
 
-LEARNED = ("afst", "camdrl", "afst-elu", "afst-egae", "afst-smdp", "afst-tp")
-BASELINES = ("dwa", "go_dwa", "sddqn")
-METHODS = LEARNED + BASELINES
+LEARNED = ("afst", "camdrl", "sddqn", "go_dwa", "afst-elu", "afst-egae", "afst-smdp", "afst-tp")
+METHODS = LEARNED + ("dwa",)
 
 
 @dataclass
@@ -67,13 +66,10 @@ def make_policy(method: str, checkpoint: str | None = None, **baseline_kwargs) -
     """Policy for ``afst-eval method=...``; learned methods need a checkpoint."""
     if method not in METHODS:
         raise ValueError(f"unknown method '{method}'; choose one of {list(METHODS)}")
-    if method in LEARNED or (method in ("go_dwa", "sddqn") and checkpoint):
-        if not checkpoint:
-            raise ValueError(f"method '{method}' is learned: pass checkpoint=path/to/{method}.pt")
-        if method in LEARNED:
-            return load_learned(checkpoint, expect_method=method)
     if method == "dwa":
         from afst_rl.baselines.dwa import DWAConfig, DWAPolicy
 
         return LoadedPolicy(DWAPolicy(DWAConfig(**baseline_kwargs)), None, "dwa", {})
-    raise ValueError(f"method '{method}' is not available yet in this version")
+    if not checkpoint:
+        raise ValueError(f"method '{method}' is learned: pass checkpoint=path/to/{method}.pt")
+    return load_learned(checkpoint, expect_method=method)

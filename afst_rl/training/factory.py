@@ -10,7 +10,7 @@ from afst_rl.envs import NavigationEnv
 from afst_rl.sim import RobotSpec
 from afst_rl.transforms import Direct3D, FixedDuration, TPSpaceAction
 
-ACTION_KINDS = ("tp", "fixed", "direct3d")
+ACTION_KINDS = ("tp", "fixed", "direct3d", "discrete")
 
 
 @dataclass(frozen=True)
@@ -18,7 +18,8 @@ class ActionConfig:
     """Which policy-action transform feeds the env.
 
     Args:
-        kind: "tp" (AFST TP-space), "fixed" (CAMDRL fixed duration), "direct3d" (-2D-to-3D).
+        kind: "tp" (AFST TP-space), "fixed" (CAMDRL fixed duration), "direct3d" (-2D-to-3D),
+            "discrete" (SDDQN's 45 (v, omega, d) triples, one-hot).
         activation: "elu" or "relu" (-ELU), for "tp". tau_tp: TP time scale [s].
         fixed_duration: action duration of "fixed" [s]. min_duration/max_duration: range of "direct3d" [s].
     """
@@ -36,7 +37,7 @@ class ActionConfig:
 
     @property
     def dim(self) -> int:
-        return 3 if self.kind == "direct3d" else 2
+        return {"direct3d": 3, "discrete": 45}.get(self.kind, 2)
 
     def transform(self, robot: RobotSpec | None = None):
         robot = robot or RobotSpec()
@@ -44,6 +45,10 @@ class ActionConfig:
             return TPSpaceAction(self.tau_tp, robot.max_lin_vel, robot.max_ang_vel, self.activation)
         if self.kind == "fixed":
             return FixedDuration(self.fixed_duration, robot.max_lin_vel, robot.max_ang_vel)
+        if self.kind == "discrete":
+            from afst_rl.baselines.sddqn import DiscreteTripleAction
+
+            return DiscreteTripleAction()
         return Direct3D(self.min_duration, self.max_duration, robot.max_lin_vel, robot.max_ang_vel)
 
     def initial_loc(self) -> list[float]:

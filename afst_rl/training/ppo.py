@@ -36,6 +36,7 @@ class TrainConfig:
 
     method: str = "afst"
     ablation: str = "none"
+    algorithm: str = "ppo"  # ppo | dqn (SDDQN)
     seed: int = 0
     run_dir: str = "runs/afst"
     # environment
@@ -66,6 +67,15 @@ class TrainConfig:
     entropy_coeff: float = 0.0
     max_grad_norm: float = 1.0
     normalize_advantage: bool = True
+    # DQN (SDDQN baseline)
+    replay_size: int = 50_000  # transitions
+    batch_size: int = 256
+    updates_per_batch: int = 16
+    q_lr: float = 3e-4
+    eps_init: float = 1.0
+    eps_end: float = 0.05
+    eps_frames: int = 400_000  # decisions over which epsilon anneals
+    target_tau: float = 0.005  # soft target update rate per gradient step
     # network
     network: NetworkSpec = field(default_factory=NetworkSpec)
     # evaluation, logging, checkpoints
@@ -85,6 +95,8 @@ class TrainConfig:
             self.network = NetworkSpec.from_dict(self.network)
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
+        if self.algorithm not in ("ppo", "dqn"):
+            raise ValueError(f"algorithm must be 'ppo' or 'dqn', got {self.algorithm!r}")
         if self.collector not in COLLECTORS:
             raise ValueError(f"collector must be one of {COLLECTORS}, got {self.collector!r}")
         for name in (
@@ -121,7 +133,11 @@ class TrainConfig:
 
 # ----------------------------------------------------------------------------------- builders
 def build_networks(cfg: TrainConfig):
-    """(actor, value) for a config."""
+    """(actor, value) for a config; for DQN (q_network, None)."""
+    if cfg.algorithm == "dqn":
+        from afst_rl.baselines.sddqn import make_qnet
+
+        return make_qnet(cfg.network, cfg.action.dim), None
     actor = make_actor(
         cfg.action.dim, cfg.network, cfg.init_log_std, cfg.init_loc or cfg.action.initial_loc()
     )
@@ -212,6 +228,10 @@ def _update(optimizer, loss, params, max_norm) -> float:
 
 def train(cfg: TrainConfig) -> dict:
     """Train and return the final metrics. Writes config.json, checkpoints and logs to run_dir."""
+    if cfg.algorithm == "dqn":
+        from afst_rl.training.dqn import train_dqn
+
+        return train_dqn(cfg)
     seed_everything(cfg.seed)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)

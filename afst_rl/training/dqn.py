@@ -1,0 +1,170 @@
+"""SDDQN training: epsilon-greedy collection -> replay buffer -> semi-Markov double-DQN updates."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.modules import EGreedyModule
+from torchrl.objectives import SoftUpdate
+from tqdm import tqdm
+
+from afst_rl import keys
+from afst_rl.baselines.sddqn import make_sddqn_loss
+from afst_rl.training.checkpoint import load_checkpoint, load_state, save_checkpoint
+from afst_rl.training.logging import make_logger
+from afst_rl.training.ppo import (
+    TrainConfig,
+    asdict_summary,
+    batch_stats,
+    build_networks,
+    evaluate_validation,
+    make_collector,
+)
+from afst_rl.training.seeding import seed_everything
+
+
+def train_dqn(cfg: TrainConfig) -> dict:
+    """Train SDDQN; same run-directory layout, logs and checkpoints as PPO."""
+    seed_everything(cfg.seed)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    run_dir = Path(cfg.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+
+    qnet, _ = build_networks(cfg)
+    loss_module = make_sddqn_loss(qnet, cfg.gamma)
+    target_update = SoftUpdate(loss_module, tau=cfg.target_tau)
+    optimizer = torch.optim.Adam(loss_module.value_network_params.parameters(), lr=cfg.q_lr)
+    greedy = EGreedyModule(
+        qnet.spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end, annealing_num_steps=cfg.eps_frames
+    )
+    explore = TensorDictSequential(qnet, greedy)
+    buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.replay_size), batch_size=cfg.batch_size)
+
+    counters = {"epoch": 0, "frames": 0, "wall_time": 0.0, "best_success": -1.0}
+    if cfg.resume:
+        ckpt = load_checkpoint(cfg.resume)
+        load_state(qnet, ckpt["policy"], "Q", cfg.resume)
+        loss_module.target_value_network_params.update_(loss_module.value_network_params.data)
+        optimizer.load_state_dict(ckpt["q_opt"])
+        counters.update(ckpt["counters"])
+        greedy.step(counters["frames"])
+
+    def checkpoint(name: str, extra: dict | None = None) -> Path:
+        return save_checkpoint(
+            run_dir / name,
+            {
+                "arch": {
+                    "method": cfg.method,
+                    "action_dim": cfg.action.dim,
+                    "network": cfg.network.to_dict(),
+                },
+                "config": cfg.to_dict(),
+                "policy": qnet.state_dict(),
+                "q_opt": optimizer.state_dict(),
+                "counters": dict(counters),
+                **(extra or {}),
+            },
+        )
+
+    remaining = cfg.total_frames - counters["frames"]
+    if remaining <= 0:
+        return counters
+    logger = make_logger(cfg.logger, run_dir)
+    collector = make_collector(cfg, explore, remaining)
+    bar = tqdm(
+        total=cfg.total_frames,
+        initial=counters["frames"],
+        unit="dec",
+        disable=not cfg.progress,
+        dynamic_ncols=True,
+    )
+    wall_start = time.perf_counter() - counters["wall_time"]
+    metrics: dict = {}
+    try:
+        epoch_start = time.perf_counter()
+        for data in collector:
+            collect_time = time.perf_counter() - epoch_start
+            stats = batch_stats(data)
+            data[keys.NEXT, keys.REWARD] = data[keys.NEXT, keys.REWARD] * cfg.reward_scale
+            flat = data.reshape(-1)
+            buffer.extend(flat.exclude("episode_reward", (keys.NEXT, "episode_reward")).cpu())
+            learn_start = time.perf_counter()
+            loss_value = math.nan
+            if len(buffer) >= cfg.batch_size * 4:
+                for _ in range(cfg.updates_per_batch):
+                    sample = buffer.sample()
+                    loss = loss_module(sample)["loss"]
+                    optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    torch.nn.utils.clip_grad_norm_(
+                        loss_module.value_network_params.parameters(), cfg.max_grad_norm
+                    )
+                    optimizer.step()
+                    target_update.step()
+                    loss_value = float(loss.detach())
+            greedy.step(flat.numel())
+            collector.update_policy_weights_()
+            learn_time = time.perf_counter() - learn_start
+
+            counters["epoch"] += 1
+            counters["frames"] += flat.numel()
+            counters["wall_time"] = time.perf_counter() - wall_start
+            metrics = {
+                **stats,
+                "loss": loss_value,
+                "epsilon": float(greedy.eps),
+                "decisions_per_s": flat.numel() / (collect_time + learn_time),
+                "frames": counters["frames"],
+                "wall_time": counters["wall_time"],
+            }
+            if counters["epoch"] % cfg.eval_every == 0:
+                summary = evaluate_validation(cfg, qnet)
+                metrics.update(
+                    val_success_rate=summary.success_rate,
+                    val_collision_rate=summary.collision_rate,
+                    val_reach_time=summary.reach_time,
+                )
+                if summary.success_rate > counters["best_success"]:
+                    counters["best_success"] = summary.success_rate
+                    checkpoint("best.pt", {"validation": asdict_summary(summary)})
+            for k, v in metrics.items():
+                if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)):
+                    logger.log_scalar(k, v, step=counters["frames"])
+            bar.update(flat.numel())
+            bar.set_postfix(
+                ep=counters["epoch"],
+                sr=f"{stats.get('success_rate', float('nan')):.2f}",
+                eps=f"{float(greedy.eps):.2f}",
+                val=f"{metrics.get('val_success_rate', float('nan')):.2f}",
+            )
+            if not cfg.progress or counters["epoch"] % 10 == 0:
+                print(
+                    json.dumps(
+                        {
+                            "epoch": counters["epoch"],
+                            **{
+                                k: round(v, 4) if isinstance(v, float) else v
+                                for k, v in metrics.items()
+                            },
+                        }
+                    ),
+                    flush=True,
+                )
+            if counters["epoch"] % cfg.checkpoint_every == 0:
+                checkpoint("last.pt")
+            if cfg.max_wall_time is not None and counters["wall_time"] >= cfg.max_wall_time:
+                break
+            epoch_start = time.perf_counter()
+    finally:
+        collector.shutdown()
+        bar.close()
+    checkpoint("last.pt")
+    return {**counters, **metrics}
