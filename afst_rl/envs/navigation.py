@@ -196,6 +196,7 @@ class NavigationEnv(EnvBase):
         self.local_map = torch.zeros(n, 1, self.rasterizer.size, self.rasterizer.size)
         self.goal_local = torch.zeros(n, 2)
         self.last_command = torch.zeros(n, 3)
+        self.last_segments = torch.zeros(n, 1, 6)
 
     def _set_seed(self, seed: int | None) -> None:
         self.seed = 0 if seed is None else int(seed)
@@ -298,6 +299,10 @@ class NavigationEnv(EnvBase):
         res = sweep_arc(
             self.field, self.pose, v, w, d, self.goal_world, self.robot.radius, self.goal_radius
         )
+        # executed arcs of this decision, [N, 1, 6] = (x, y, theta, v, omega, tau), for figures
+        self.last_segments = torch.cat(
+            [self.pose, v[:, None], w[:, None], res.tau[:, None]], dim=-1
+        )[:, None]
         self.pose = res.pose
         self.path_length = self.path_length + res.distance
         self.sim_time = self.sim_time + res.tau

@@ -33,8 +33,8 @@ class EpisodeRecord:
     path_length: float
     decisions: int
     planning_time: float
-    poses: np.ndarray | None = None  # [K + 1, 3] planning poses and end pose, when recorded
-    commands: np.ndarray | None = None  # [K, 3] executed (v, omega, tau)
+    poses: np.ndarray | None = None  # [K + 1, 3] start pose of every executed arc, and the end pose
+    commands: np.ndarray | None = None  # [K, 3] executed (v, omega, tau) of every arc
 
 
 @dataclass
@@ -96,7 +96,6 @@ def run_episodes(
     td = env.reset()
     for _ in range(episodes * (base.max_decisions + 1)):  # bound: every episode ends by truncation
         idx = td[keys.EPISODE].reshape(n).tolist()
-        poses_before = td[keys.POSE].clone()
         t0 = time.perf_counter()
         with torch.no_grad(), set_exploration_type(exploration):
             td = policy(td)
@@ -104,14 +103,10 @@ def run_episodes(
         td = env.step(td)
         nxt = td[keys.NEXT]
         if record_paths:
-            base_action = getattr(base, "last_command", None)
+            segments = base.last_segments  # [N, K, 6]: (pose before the arc, v, omega, tau)
             for i, e in enumerate(idx):
                 if e < record_paths and e not in records:
-                    entry = paths.setdefault(e, ([], []))
-                    entry[0].append(poses_before[i].numpy().copy())
-                    if base_action is not None:
-                        v, w = base_action[i, 0].item(), base_action[i, 1].item()
-                        entry[1].append([v, w, float(nxt[keys.DURATION][i, 0])])
+                    paths.setdefault(e, []).append(segments[i].numpy().copy())
         done = nxt[keys.DONE].reshape(n)
         for i in done.nonzero().squeeze(-1).tolist():
             e = idx[i]
@@ -119,8 +114,9 @@ def run_episodes(
                 continue
             poses = commands = None
             if e in paths:
-                poses = np.array(paths[e][0] + [nxt[keys.POSE][i].numpy().copy()])
-                commands = np.array(paths[e][1]) if paths[e][1] else None
+                segs = np.concatenate(paths[e])
+                poses = np.concatenate([segs[:, :3], nxt[keys.POSE][i].numpy()[None]])
+                commands = segs[:, 3:]
             records[e] = EpisodeRecord(
                 index=e,
                 arrived=bool(nxt[keys.ARRIVAL][i, 0]),

@@ -64,7 +64,8 @@ def sweep_arc(
     """
     n = pose.shape[0]
     moving = v > 0
-    dt = torch.where(moving, step / v.clamp_min(1e-9), duration)  # time between samples [s]
+    # time between samples [s]; robots with v = 0 are not checked (clamped so v = d = 0 is not 0 / 0)
+    dt = torch.where(moving, step / v.clamp_min(1e-9), duration.clamp_min(1e-9))
     count = int(torch.ceil((duration / dt).max()).item()) + 1 if n else 1
     count = max(count, 2)
     j = torch.arange(count, device=pose.device, dtype=pose.dtype)

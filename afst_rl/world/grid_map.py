@@ -140,9 +140,14 @@ class GridMap:
             raise MapError(
                 f"map YAML '{path}': origin yaw {origin[2]} is not supported; rotate the image instead"
             )
-        negate = int(meta.get("negate", 0))
-        occupied_thresh = float(meta.get("occupied_thresh", 0.65))
-        free_thresh = float(meta.get("free_thresh", 0.196))
+        try:
+            negate = int(meta.get("negate", 0))
+            occupied_thresh = float(meta.get("occupied_thresh", 0.65))
+            free_thresh = float(meta.get("free_thresh", 0.196))
+        except (TypeError, ValueError) as err:
+            raise MapError(
+                f"map YAML '{path}': negate, occupied_thresh and free_thresh must be numbers ({err})"
+            ) from err
         if not 0.0 <= free_thresh <= occupied_thresh <= 1.0:
             raise MapError(
                 f"map YAML '{path}': need 0 <= free_thresh <= occupied_thresh <= 1, "
