@@ -10,7 +10,7 @@ from afst_rl.envs import NavigationEnv
 from afst_rl.sim import RobotSpec
 from afst_rl.transforms import Direct3D, FixedDuration, TPSpaceAction
 
-ACTION_KINDS = ("tp", "fixed", "direct3d", "discrete")
+ACTION_KINDS = ("tp", "fixed", "direct3d", "discrete", "subgoal")
 
 
 @dataclass(frozen=True)
@@ -19,7 +19,8 @@ class ActionConfig:
 
     Args:
         kind: "tp" (AFST TP-space), "fixed" (CAMDRL fixed duration), "direct3d" (-2D-to-3D),
-            "discrete" (SDDQN's 45 (v, omega, d) triples, one-hot).
+            "discrete" (SDDQN's 45 (v, omega, d) triples, one-hot), "subgoal" (GO-DWA: a
+            sub-goal that DWA drives to for ``subgoal_steps`` control periods).
         activation: "elu" or "relu" (-ELU), for "tp". tau_tp: TP time scale [s].
         fixed_duration: action duration of "fixed" [s]. min_duration/max_duration: range of "direct3d" [s].
     """
@@ -30,6 +31,8 @@ class ActionConfig:
     fixed_duration: float = 0.4
     min_duration: float = 0.1
     max_duration: float = 2.0
+    subgoal_steps: int = 5
+    subgoal_radius: float = 2.5
 
     def __post_init__(self) -> None:
         if self.kind not in ACTION_KINDS:
@@ -71,6 +74,19 @@ def make_env(
 ) -> TransformedEnv:
     """A NavigationEnv behind the policy-action transform (and an episode-return counter)."""
     action = action or ActionConfig()
+    if action.kind == "subgoal":
+        from afst_rl.baselines.go_dwa import make_go_dwa_env
+
+        env = make_go_dwa_env(
+            scenario,
+            num_envs=num_envs,
+            seed=seed,
+            mode=mode,
+            steps=action.subgoal_steps,
+            **env_kwargs,
+        )
+        env.max_radius = action.subgoal_radius
+        return TransformedEnv(env, RewardSum()) if track_return else TransformedEnv(env)
     base = NavigationEnv(scenario, num_envs=num_envs, seed=seed, mode=mode, **env_kwargs)
     transforms = [action.transform(base.robot)]
     if track_return:
