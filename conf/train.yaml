@@ -9,6 +9,7 @@ defaults:
   - ablation: none
   - collector: sync
   - logger: csv
+  - optional preset_collector: ${preset}_${collector}  # e.g. robots per worker for paper + multisync
   - _self_
 
 seed: 0

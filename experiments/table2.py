@@ -10,11 +10,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
-
-from afst_rl.evaluation.cli import evaluate_method
+from afst_rl.evaluation.cli import compose_eval, evaluate_method
 from afst_rl.evaluation.tables import markdown_table, write_csv
-from afst_rl.training.cli import CONF_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLE2 = {
@@ -39,19 +36,18 @@ def main() -> None:
     methods = TABLE3 if a.ablations else TABLE2
     name = "table3" if a.ablations else "table2"
     rows = []
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        for method, ckpt in methods.items():
-            if ckpt is not None and not (ROOT / ckpt).is_file():
-                print(f"skip {method}: {ckpt} not found")
-                continue
-            overrides = [
-                f"method={method}",
-                f"episodes={a.episodes}",
-                f"output_dir=outputs/{name}/{method}",
-            ]
-            if ckpt:
-                overrides.append(f"checkpoint={ROOT / ckpt}")
-            rows += evaluate_method(compose("eval", overrides=overrides))
+    for method, ckpt in methods.items():
+        if ckpt is not None and not (ROOT / ckpt).is_file():
+            print(f"skip {method}: {ckpt} not found")
+            continue
+        overrides = [
+            f"method={method}",
+            f"episodes={a.episodes}",
+            f"output_dir=outputs/{name}/{method}",
+        ]
+        if ckpt:
+            overrides.append(f"checkpoint={ROOT / ckpt}")
+        rows += evaluate_method(compose_eval(overrides))
     out = ROOT / "results"
     write_csv(rows, out / f"{name}.csv")
     table = markdown_table(rows)

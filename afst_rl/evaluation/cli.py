@@ -11,6 +11,31 @@ import numpy as np
 
 from afst_rl.training.cli import CONF_DIR
 
+EVAL_CONFIG = "afst_eval"  # name of conf/eval.yaml in Hydra's ConfigStore
+
+
+def register_eval_config() -> str:
+    """Store conf/eval.yaml in Hydra's ConfigStore and return its name there.
+
+    afst-eval composes it without a config folder on the search path: conf/ also holds
+    afst-train's config groups (method/, preset/, ...), and with conf/ on the path Hydra reads
+    ``method=dwa`` as a group override and fails ("Could not override 'method'").
+    """
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    ConfigStore.instance().store(name=EVAL_CONFIG, node=OmegaConf.load(CONF_DIR / "eval.yaml"))
+    return EVAL_CONFIG
+
+
+def compose_eval(overrides=()):
+    """The afst-eval config with command-line style overrides (for scripts and tests)."""
+    from hydra import compose, initialize
+
+    name = register_eval_config()
+    with initialize(version_base="1.3", config_path=None):
+        return compose(name, overrides=list(overrides))
+
 
 def _scenario(name: str, cfg):
     from afst_rl.world import FromMap, GridMap, make_scenario
@@ -143,9 +168,15 @@ def main(argv: list[str] | None = None) -> int:
     from afst_rl.training.checkpoint import CheckpointError
     from afst_rl.world import MapError
 
+    if not (CONF_DIR / "eval.yaml").is_file():
+        print(
+            f"error: {CONF_DIR / 'eval.yaml'} not found (install the project with pip install -e .)",
+            file=sys.stderr,
+        )
+        return 2
     status = {"code": 0}
 
-    @hydra.main(config_path=str(CONF_DIR), config_name="eval", version_base="1.3")
+    @hydra.main(config_path=None, config_name=register_eval_config(), version_base="1.3")
     def _run(cfg: DictConfig) -> None:
         try:
             if not (isinstance(cfg.episodes, int) and cfg.episodes >= 1):
