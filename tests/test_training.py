@@ -295,6 +295,31 @@ def _assert_same_state(a: dict, b: dict) -> None:
         assert torch.equal(a[k], b[k]), k
 
 
+def test_multisync_collector_trains_across_worker_processes(tmp_path, monkeypatch):
+    """DPPO: two worker processes each hold a batched env; their data stacks on the batch dim."""
+    monkeypatch.setattr(sys, "argv", ["afst-train"])
+    rc = train_main(
+        [
+            "collector=multisync",
+            "num_envs=4",
+            "frames_per_batch=64",
+            "total_frames=128",
+            "policy_iters=1",
+            "value_iters=1",
+            "minibatch_size=32",
+            "eval_every=100",
+            "progress=false",
+            "network.channels=[4,4]",
+            "network.hidden=16",
+            f"hydra.run.dir={tmp_path}",
+        ]
+    )
+    assert rc == 0
+    ckpt = torch.load(tmp_path / "last.pt", map_location="cpu", weights_only=True)
+    assert ckpt["counters"]["frames"] == 128
+    assert ckpt["config"]["workers"] == 2 and ckpt["config"]["collector"] == "multisync"
+
+
 def test_killed_run_resumes_with_counters(tmp_path, monkeypatch):
     run = tmp_path / "run"
     with monkeypatch.context() as m:
