@@ -19,7 +19,8 @@ resolution: 0.05  # [m/px] for a plain image map
 start: null
 goal: null
 tasks: null
-dwa: {}  # overrides of DWAConfig fields, e.g. dwa.predict_time=3.0
+threads: 0  # torch threads (0 = torch default; 1 is fastest beside a training job)
+dwa: {}  # filled from conf/dwa.yaml; override fields as dwa.predict_time=2.0
 hydra:
   run:
     dir: ${output_dir}

@@ -170,7 +170,13 @@ def test_eval_config_takes_method_override():
     assert ev.method == "dwa" and ev.episodes == 10
     assert ev.output_dir == "outputs/eval/dwa" and list(ev.scenarios) == ["sparse", "dense"]
     assert compose_eval(["method=afst-elu"]).method == "afst-elu"
-    assert compose_eval([]) == compose(config="eval")
+    plain = compose(config="eval")
+    full = compose_eval([])
+    assert {k: v for k, v in full.items() if k != "dwa"} == {k: v for k, v in plain.items() if k != "dwa"}
+    from afst_rl.baselines.dwa import DWAConfig
+
+    assert DWAConfig(**full.dwa) == DWAConfig()  # DWA defaults come from conf/dwa.yaml
+    assert compose_eval(["dwa.predict_time=2.0"]).dwa.predict_time == 2.0
 
 
 @pytest.mark.parametrize(

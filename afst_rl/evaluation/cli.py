@@ -24,7 +24,9 @@ def register_eval_config() -> str:
     from hydra.core.config_store import ConfigStore
     from omegaconf import OmegaConf
 
-    ConfigStore.instance().store(name=EVAL_CONFIG, node=OmegaConf.load(CONF_DIR / "eval.yaml"))
+    node = OmegaConf.load(CONF_DIR / "eval.yaml")
+    node.dwa = OmegaConf.load(CONF_DIR / "dwa.yaml")  # DWA defaults, overridable as dwa.<field>=
+    ConfigStore.instance().store(name=EVAL_CONFIG, node=node)
     return EVAL_CONFIG
 
 
@@ -80,6 +82,7 @@ def load_tasks(path) -> np.ndarray:
 
 def evaluate_method(cfg) -> list[dict]:
     """Run cfg.method on each scenario; returns result rows (and writes figures)."""
+    import torch
     from tqdm import tqdm
 
     from afst_rl.envs import NavigationEnv
@@ -88,6 +91,8 @@ def evaluate_method(cfg) -> list[dict]:
     from afst_rl.evaluation.runner import run_episodes
     from afst_rl.training.factory import make_env
 
+    if cfg.get("threads"):
+        torch.set_num_threads(int(cfg.threads))
     loaded = make_policy(str(cfg.method), cfg.checkpoint, **dict(cfg.get("dwa") or {}))
     names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
     out_dir = Path(str(cfg.output_dir))
