@@ -58,9 +58,11 @@ class ActionConfig:
         """Raw-action mean the untrained policy starts at: drive straight, moderately fast."""
         if self.kind == "tp":
             return [0.6, 0.0]  # v_TP = 0.6 m/s: k = 1, drive v_m for tau_TP = 0.4 s
-        if self.kind == "fixed":
-            return [0.0, 0.0]
-        return [0.0, 0.0, 0.0]
+        if self.kind == "subgoal":
+            return [0.5, 0.0]  # a sub-goal 2.5 * sigmoid(0.5) = 1.6 m straight ahead
+        if self.kind == "direct3d":
+            return [0.0, 0.0, 0.0]
+        return [0.0, 0.0]
 
 
 def make_env(

@@ -10,4 +10,3 @@ estimator: gae
 gamma: 0.99
 num_envs: 64
 frames_per_batch: 2048
-init_loc: [0.5, 0.0]

@@ -1,0 +1,68 @@
+"""Ship a trained policy: checkpoints/<name>.pt beside its resolved config and evaluation result.
+
+    .venv/bin/python experiments/ship_checkpoint.py runs/afst/none/seed0/best.pt afst
+    .venv/bin/python experiments/ship_checkpoint.py runs/camdrl/best.pt camdrl --scenarios sparse
+
+Writes checkpoints/<name>.pt (atomically), checkpoints/<name>.config.json and
+checkpoints/<name>.eval.md / .eval.csv (afst-eval on the test stream, seed 100000).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from afst_rl.evaluation.cli import compose_eval, evaluate_method
+from afst_rl.evaluation.tables import markdown_table, write_csv
+from afst_rl.training.checkpoint import load_checkpoint, save_checkpoint
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("source", help="a run's checkpoint (best.pt or last.pt)")
+    p.add_argument("name", help="shipped name, e.g. afst, camdrl, sddqn")
+    p.add_argument("--episodes", type=int, default=500)
+    p.add_argument("--scenarios", default="sparse,dense,spiral,zigzag,hybrid")
+    p.add_argument("--threads", type=int, default=1)
+    a = p.parse_args()
+    ckpt = load_checkpoint(a.source)
+    out = ROOT / "checkpoints"
+    target = save_checkpoint(
+        out / f"{a.name}.pt", {k: v for k, v in ckpt.items() if k != "version"}
+    )
+    (out / f"{a.name}.config.json").write_text(json.dumps(ckpt["config"], indent=2) + "\n")
+    cfg = ckpt["config"]
+    method = (
+        cfg["method"]
+        if cfg.get("ablation", "none") == "none"
+        else f"{cfg['method']}-{cfg['ablation']}"
+    )
+    overrides = [
+        f"method={method}",
+        f"checkpoint={target}",
+        f"episodes={a.episodes}",
+        f"scenarios=[{a.scenarios}]",
+        f"threads={a.threads}",
+        f"output_dir=outputs/ship/{a.name}",
+    ]
+    rows = evaluate_method(compose_eval(overrides))
+    write_csv(rows, out / f"{a.name}.eval.csv")
+    c = ckpt["counters"]
+    header = (
+        f"# {a.name}: evaluation of `{a.name}.pt`\n\n"
+        f"Trained for {c['epoch']} epochs, {c['frames']} decisions, {c['wall_time'] / 60:.0f} min of wall time "
+        f"(2-core CPU, shared with other jobs). Evaluated on {a.episodes} fixed episodes per scenario "
+        f"(seed 100000, Mode1, deterministic policy mean):\n\n"
+        f"    .venv/bin/afst-eval method={method} checkpoint=checkpoints/{a.name}.pt scenarios=[{a.scenarios}] episodes={a.episodes}\n\n"
+    )
+    (out / f"{a.name}.eval.md").write_text(header + markdown_table(rows))
+    print(header + markdown_table(rows))
+
+
+if __name__ == "__main__":
+    main()
