@@ -172,7 +172,9 @@ def test_eval_config_takes_method_override():
     assert compose_eval(["method=afst-elu"]).method == "afst-elu"
     plain = compose(config="eval")
     full = compose_eval([])
-    assert {k: v for k, v in full.items() if k != "dwa"} == {k: v for k, v in plain.items() if k != "dwa"}
+    assert {k: v for k, v in full.items() if k != "dwa"} == {
+        k: v for k, v in plain.items() if k != "dwa"
+    }
     from afst_rl.baselines.dwa import DWAConfig
 
     assert DWAConfig(**full.dwa) == DWAConfig()  # DWA defaults come from conf/dwa.yaml
