@@ -266,8 +266,9 @@ class GridMap:
         c = float(self.clearance_at(xy))
         if c < radius:
             raise MapError(
-                f"{what} ({xy[0]:.3f}, {xy[1]:.3f}) is inside an obstacle or closer than the robot "
-                f"radius {radius} m to one (clearance {c:.3f} m); pick a free position"
+                f"{what} ({xy[0]:.3f}, {xy[1]:.3f}) is inside an obstacle or too close to one: it "
+                f"needs {radius:.3f} m of clearance (robot radius plus margin) and has {c:.3f} m; "
+                "pick a free position"
             )
 
     def reachable(self, a_xy: np.ndarray, b_xy: np.ndarray, radius: float) -> bool:

@@ -1,0 +1,85 @@
+"""afst-eval end to end with the DWA baseline (no checkpoint needed): tables, tasks, errors."""
+
+import csv
+from pathlib import Path
+
+import pytest
+
+import afst_rl
+from afst_rl.evaluation.cli import main as eval_main
+
+MAPS = Path(afst_rl.__file__).parent / "assets" / "maps"
+
+FAST = ["dwa.v_samples=5", "dwa.w_samples=7", "threads=1", "figures=1"]
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_dwa_table_is_reproducible_with_a_row_per_scenario(tmp_path):
+    args = ["method=dwa", "scenarios=[sparse,zigzag]", "episodes=3", "num_envs=3", *FAST]
+    assert eval_main([*args, f"output_dir={tmp_path / 'a'}"]) == 0
+    assert eval_main([*args, f"output_dir={tmp_path / 'b'}"]) == 0
+    a, b = _rows(tmp_path / "a" / "results.csv"), _rows(tmp_path / "b" / "results.csv")
+    assert [r["scenario"] for r in a] == ["sparse", "zigzag"]
+    drop_wall_clock = [{k: v for k, v in r.items() if k != "planning_time"} for r in a + b]
+    assert drop_wall_clock[:2] == drop_wall_clock[2:]  # planning time is wall-clock, the rest exact
+    assert (tmp_path / "a" / "results.md").read_text().count("| dwa |") >= 7
+    assert list((tmp_path / "a" / "figures").glob("*.png"))
+
+
+def test_from_map_tasks_csv(tmp_path):
+    tasks = tmp_path / "tasks.csv"
+    tasks.write_text("x,y,yaw,goal_x,goal_y\n-2.0,-0.5,0.0,1.8,0.5\n-1.5,1.5,0.0,1.5,-1.5\n")
+    yaml = MAPS / "turtlebot3_world.yaml"
+    code = eval_main(
+        [
+            "method=dwa",
+            "scenario=from_map",
+            f"map={yaml}",
+            f"tasks={tasks}",
+            "episodes=2",
+            "num_envs=2",
+            *FAST,
+            f"output_dir={tmp_path}",
+        ]
+    )
+    assert code == 0
+    rows = _rows(tmp_path / "results.csv")
+    assert len(rows) == 1 and rows[0]["scenario"] == "from_map" and rows[0]["episodes"] == "2"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["method=foo"], "unknown method 'foo'"),
+        (["method=afst", "checkpoint=/nonexistent/afst.pt"], "checkpoint not found"),
+        (["method=camdrl", "checkpoint=null"], "pass checkpoint="),
+        (["method=dwa", "scenario=from_map"], "needs map="),
+        (["method=dwa", "scenario=from_map", "map=/nonexistent.yaml"], "not found"),
+        (["method=dwa", "episodes=0"], "episodes must be a positive integer"),
+        (["method=dwa", "scenario=nowhere"], "unknown scenario"),
+    ],
+)
+def test_bad_input_is_a_clear_error(tmp_path, capsys, args, message):
+    assert eval_main([*args, "scenarios=[sparse]", f"output_dir={tmp_path}"]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_start_inside_obstacle_is_a_clear_error(tmp_path, capsys):
+    yaml = MAPS / "turtlebot3_world.yaml"
+    code = eval_main(
+        [
+            "method=dwa",
+            "scenario=from_map",
+            f"map={yaml}",
+            "start=[-2.4,-0.5,0]",
+            "goal=[1.8,0.5]",
+            "episodes=1",
+            f"output_dir={tmp_path}",
+        ]
+    )
+    assert code == 2
+    assert "start" in capsys.readouterr().err
