@@ -57,6 +57,7 @@ def bench_env(
         "decisions_per_s": decisions / wall,
         "sim_s_per_wall_s": sim_time / wall,
         "step_ms": 1e3 * (wall - reset_time) / max(decisions // num_envs, 1),
+        "step_decisions_per_s": decisions / max(wall - reset_time, 1e-9),
         "reset_ms": 1e3 * reset_time / max(resets, 1),
         "reset_share": reset_time / wall,
     }
@@ -69,13 +70,13 @@ def main(
         f"afst-bench: {scenario} {mode}, torch {torch.__version__}, {torch.get_num_threads()} threads, observations included"
     )
     print(
-        f"{'N':>5} {'decisions/s':>12} {'sim s/wall s':>13} {'step ms':>8} {'reset ms/robot':>15} {'reset share':>12}"
+        f"{'N':>5} {'step decisions/s':>17} {'with resets':>12} {'sim s/wall s':>13} {'step ms':>8} {'reset ms/robot':>15} {'reset share':>12}"
     )
     rows = []
     for n in sizes:
         r = bench_env(n, scenario, mode, seconds)
         rows.append(r)
         print(
-            f"{n:>5} {r['decisions_per_s']:>12.0f} {r['sim_s_per_wall_s']:>13.0f} {r['step_ms']:>8.2f} {r['reset_ms']:>15.2f} {r['reset_share']:>11.1%}"
+            f"{n:>5} {r['step_decisions_per_s']:>17.0f} {r['decisions_per_s']:>12.0f} {r['sim_s_per_wall_s']:>13.0f} {r['step_ms']:>8.2f} {r['reset_ms']:>15.2f} {r['reset_share']:>11.1%}"
         )
     return rows
