@@ -20,10 +20,9 @@ from afst_rl.training.checkpoint import load_checkpoint, load_state, save_checkp
 from afst_rl.training.logging import make_logger
 from afst_rl.training.ppo import (
     TrainConfig,
-    asdict_summary,
     batch_stats,
     build_networks,
-    evaluate_validation,
+    end_epoch,
     make_collector,
 )
 from afst_rl.training.seeding import seed_everything
@@ -125,42 +124,14 @@ def train_dqn(cfg: TrainConfig) -> dict:
                 "frames": counters["frames"],
                 "wall_time": counters["wall_time"],
             }
-            if counters["epoch"] % cfg.eval_every == 0:
-                summary = evaluate_validation(cfg, qnet)
-                metrics.update(
-                    val_success_rate=summary.success_rate,
-                    val_collision_rate=summary.collision_rate,
-                    val_reach_time=summary.reach_time,
-                )
-                if summary.success_rate > counters["best_success"]:
-                    counters["best_success"] = summary.success_rate
-                    checkpoint("best.pt", {"validation": asdict_summary(summary)})
-            for k, v in metrics.items():
-                if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)):
-                    logger.log_scalar(k, v, step=counters["frames"])
-            bar.update(flat.numel())
-            bar.set_postfix(
-                ep=counters["epoch"],
-                sr=f"{stats.get('success_rate', float('nan')):.2f}",
-                eps=f"{float(greedy.eps):.2f}",
-                val=f"{metrics.get('val_success_rate', float('nan')):.2f}",
-            )
-            if not cfg.progress or counters["epoch"] % 10 == 0:
-                print(
-                    json.dumps(
-                        {
-                            "epoch": counters["epoch"],
-                            **{
-                                k: round(v, 4) if isinstance(v, float) else v
-                                for k, v in metrics.items()
-                            },
-                        }
-                    ),
-                    flush=True,
-                )
-            if counters["epoch"] % cfg.checkpoint_every == 0:
-                checkpoint("last.pt")
-            if cfg.max_wall_time is not None and counters["wall_time"] >= cfg.max_wall_time:
+            postfix = {
+                "ep": counters["epoch"],
+                "sr": f"{stats.get('success_rate', float('nan')):.2f}",
+                "eps": f"{float(greedy.eps):.2f}",
+            }
+            if end_epoch(
+                cfg, qnet, counters, metrics, checkpoint, logger, bar, flat.numel(), postfix
+            ):
                 break
             epoch_start = time.perf_counter()
     finally:

@@ -339,43 +339,15 @@ def train(cfg: TrainConfig) -> dict:
                 "frames": counters["frames"],
                 "wall_time": counters["wall_time"],
             }
-            if counters["epoch"] % cfg.eval_every == 0:
-                summary = evaluate_validation(cfg, actor)
-                metrics.update(
-                    val_success_rate=summary.success_rate,
-                    val_collision_rate=summary.collision_rate,
-                    val_reach_time=summary.reach_time,
-                )
-                if summary.success_rate > counters["best_success"]:
-                    counters["best_success"] = summary.success_rate
-                    checkpoint("best.pt", {"validation": asdict_summary(summary)})
-            for k, v in metrics.items():
-                if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)):
-                    logger.log_scalar(k, v, step=counters["frames"])
-            bar.update(flat.numel())
-            bar.set_postfix(
-                ep=counters["epoch"],
-                sr=f"{stats.get('success_rate', float('nan')):.2f}",
-                val=f"{metrics.get('val_success_rate', float('nan')):.2f}",
-                d=f"{stats['mean_duration']:.2f}",
-                dps=f"{metrics['decisions_per_s']:.0f}",
-            )
-            if not cfg.progress or counters["epoch"] % 10 == 0:
-                print(
-                    json.dumps(
-                        {
-                            "epoch": counters["epoch"],
-                            **{
-                                k: round(v, 4) if isinstance(v, float) else v
-                                for k, v in metrics.items()
-                            },
-                        }
-                    ),
-                    flush=True,
-                )
-            if counters["epoch"] % cfg.checkpoint_every == 0:
-                checkpoint("last.pt")
-            if cfg.max_wall_time is not None and counters["wall_time"] >= cfg.max_wall_time:
+            postfix = {
+                "ep": counters["epoch"],
+                "sr": f"{stats.get('success_rate', float('nan')):.2f}",
+                "d": f"{stats['mean_duration']:.2f}",
+                "dps": f"{metrics['decisions_per_s']:.0f}",
+            }
+            if end_epoch(
+                cfg, actor, counters, metrics, checkpoint, logger, bar, flat.numel(), postfix
+            ):
                 break
             epoch_start = time.perf_counter()
     finally:
@@ -383,6 +355,43 @@ def train(cfg: TrainConfig) -> dict:
         bar.close()
     checkpoint("last.pt")
     return {**counters, **metrics}
+
+
+def end_epoch(
+    cfg: TrainConfig,
+    policy,
+    counters: dict,
+    metrics: dict,
+    checkpoint,
+    logger,
+    bar,
+    frames: int,
+    postfix: dict,
+) -> bool:
+    """Book-keeping after an epoch's update, shared by the PPO and SDDQN loops: validation (and
+    best.pt), scalar logging, progress bar and JSON line, periodic last.pt. ``metrics`` gains the
+    validation entries. Returns True when ``max_wall_time`` is used up."""
+    if counters["epoch"] % cfg.eval_every == 0:
+        summary = evaluate_validation(cfg, policy)
+        metrics.update(
+            val_success_rate=summary.success_rate,
+            val_collision_rate=summary.collision_rate,
+            val_reach_time=summary.reach_time,
+        )
+        if summary.success_rate > counters["best_success"]:
+            counters["best_success"] = summary.success_rate
+            checkpoint("best.pt", {"validation": asdict_summary(summary)})
+    for k, v in metrics.items():
+        if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)):
+            logger.log_scalar(k, v, step=counters["frames"])
+    bar.update(frames)
+    bar.set_postfix(**postfix, val=f"{metrics.get('val_success_rate', float('nan')):.2f}")
+    if not cfg.progress or counters["epoch"] % 10 == 0:
+        line = {k: round(v, 4) if isinstance(v, float) else v for k, v in metrics.items()}
+        print(json.dumps({"epoch": counters["epoch"], **line}), flush=True)
+    if counters["epoch"] % cfg.checkpoint_every == 0:
+        checkpoint("last.pt")
+    return cfg.max_wall_time is not None and counters["wall_time"] >= cfg.max_wall_time
 
 
 def asdict_summary(summary: EvalSummary) -> dict:
