@@ -41,8 +41,6 @@ def _scenario_from_args(a):
 def render(argv: list[str] | None = None) -> None:
     """afst-render: PNG of a map with the robot's path, planning points, start and goal."""
     from afst_rl.envs import NavigationEnv
-    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
-    from afst_rl.evaluation.rollout import greedy_policy, record_episode
 
     p = argparse.ArgumentParser(prog="afst-render", description=render.__doc__)
     p.add_argument("--scenario", default="sparse")
@@ -55,33 +53,15 @@ def render(argv: list[str] | None = None) -> None:
     p.add_argument("--out", default="outputs/render.png")
     a = p.parse_args(argv)
     scenario = _scenario_from_args(a)
-    env = NavigationEnv(scenario, num_envs=1, seed=a.seed)
-    policy = greedy_policy
-    if a.checkpoint:
-        from afst_rl.evaluation.policies import load_policy
-
-        policy = load_policy(a.checkpoint)
-    traj = record_episode(env, policy)
-    outcome = "arrived" if traj.arrived else ("collision" if traj.collided else "timeout")
-    img = render_trajectory(
-        traj.episode.grid_map,
-        arc_points(traj.poses[:-1], traj.commands),
-        traj.poses[:-1, :2],
-        traj.episode.start,
-        traj.episode.goal,
-        env.robot.radius,
-        env.goal_radius,
-        traj.collided,
-        f"{scenario.name} seed {a.seed}: {outcome}, {traj.decisions} decisions",
+    path, title = _record_and_draw(
+        NavigationEnv(scenario, num_envs=1, seed=a.seed), _policy(a.checkpoint), a.out
     )
-    print(save_png(img, a.out))
+    print(f"{path}  {scenario.name} seed {a.seed}: {title}")
 
 
 def demo(argv: list[str] | None = None) -> None:
     """afst-demo: one episode per scenario with a policy, written as trajectory figures."""
     from afst_rl.envs import NavigationEnv
-    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
-    from afst_rl.evaluation.rollout import greedy_policy, record_episode
     from afst_rl.world import PAPER_SCENARIOS
 
     p = argparse.ArgumentParser(prog="afst-demo", description=demo.__doc__)
@@ -89,28 +69,46 @@ def demo(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--checkpoint", help="policy checkpoint (default: the scripted greedy policy)")
     a = p.parse_args(argv)
-    policy = greedy_policy
-    if a.checkpoint:
-        from afst_rl.evaluation.policies import load_policy
-
-        policy = load_policy(a.checkpoint)
+    policy = _policy(a.checkpoint)
     for name in PAPER_SCENARIOS:
-        env = NavigationEnv(name, num_envs=1, seed=a.seed)
-        traj = record_episode(env, policy)
-        outcome = "arrived" if traj.arrived else ("collision" if traj.collided else "timeout")
-        title = f"{name}: {outcome}, {traj.decisions} decisions, mean d {np.mean(traj.commands[:, 2]):.2f} s"
-        img = render_trajectory(
-            traj.episode.grid_map,
-            arc_points(traj.poses[:-1], traj.commands),
-            traj.poses[:-1, :2],
-            traj.episode.start,
-            traj.episode.goal,
-            env.robot.radius,
-            env.goal_radius,
-            traj.collided,
-            title,
+        path, title = _record_and_draw(
+            NavigationEnv(name, num_envs=1, seed=a.seed), policy, Path(a.out) / f"{name}.png"
         )
-        print(f"{save_png(img, Path(a.out) / f'{name}.png')}  {title}")
+        print(f"{path}  {name}: {title}")
+
+
+def _policy(checkpoint: str | None):
+    """Base-action policy of a checkpoint (deterministic mean), or the scripted greedy policy."""
+    from afst_rl.evaluation.rollout import greedy_policy
+
+    if not checkpoint:
+        return greedy_policy
+    from afst_rl.evaluation.policies import load_policy
+
+    return load_policy(checkpoint)
+
+
+def _record_and_draw(env, policy, out) -> tuple[Path, str]:
+    """Roll one episode of robot 0 and write its trajectory figure; returns (path, outcome text)."""
+    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
+    from afst_rl.evaluation.rollout import record_episode
+
+    traj = record_episode(env, policy)
+    outcome = "arrived" if traj.arrived else ("collision" if traj.collided else "timeout")
+    title = f"{outcome}, {traj.decisions} decisions, mean d {np.mean(traj.commands[:, 2]):.2f} s"
+    ep = traj.episode
+    img = render_trajectory(
+        ep.grid_map,
+        arc_points(traj.poses[:-1], traj.commands),
+        traj.poses[:-1, :2],
+        ep.start,
+        ep.goal,
+        env.robot.radius,
+        env.goal_radius,
+        traj.collided,
+        title,
+    )
+    return save_png(img, out), title
 
 
 def train() -> None:
