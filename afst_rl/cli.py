@@ -90,23 +90,19 @@ def _policy(checkpoint: str | None):
 
 def _record_and_draw(env, policy, out) -> tuple[Path, str]:
     """Roll one episode of robot 0 and write its trajectory figure; returns (path, outcome text)."""
-    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
+    from afst_rl.evaluation.render import outcome_text, render_episode, save_png
     from afst_rl.evaluation.rollout import record_episode
 
     traj = record_episode(env, policy)
-    outcome = "arrived" if traj.arrived else ("collision" if traj.collided else "timeout")
-    title = f"{outcome}, {traj.decisions} decisions, mean d {np.mean(traj.commands[:, 2]):.2f} s"
-    ep = traj.episode
-    img = render_trajectory(
-        ep.grid_map,
-        arc_points(traj.poses[:-1], traj.commands),
-        traj.poses[:-1, :2],
-        ep.start,
-        ep.goal,
-        env.robot.radius,
-        env.goal_radius,
+    title = f"{outcome_text(traj.arrived, traj.collided)}, {traj.decisions} decisions, mean d {np.mean(traj.commands[:, 2]):.2f} s"
+    img = render_episode(
+        traj.episode,
+        traj.poses,
+        traj.commands,
         traj.collided,
         title,
+        env.robot.radius,
+        env.goal_radius,
     )
     return save_png(img, out), title
 

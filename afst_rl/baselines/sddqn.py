@@ -11,15 +11,14 @@ from __future__ import annotations
 import itertools
 
 import torch
-from tensordict import TensorDictBase
-from torchrl.data import Composite, OneHot
-from torchrl.envs.transforms import Transform
+from torchrl.data import OneHot
 from torchrl.modules import QValueActor
 from torchrl.objectives import DQNLoss, ValueEstimators
 
 from afst_rl import keys
 from afst_rl.modules.networks import NavigationNet, NetworkSpec
 from afst_rl.objectives.egae import DURATION_KEY
+from afst_rl.transforms.action import PolicyAction
 
 LIN_VELS = (0.0, 0.3, 0.6)  # [m/s]
 ANG_VELS = (-0.9, 0.0, 0.9)  # [rad/s]
@@ -31,13 +30,11 @@ def action_table(lin=LIN_VELS, ang=ANG_VELS, durations=DURATIONS) -> torch.Tenso
     return torch.tensor(list(itertools.product(lin, ang, durations)), dtype=torch.float32)
 
 
-class DiscreteTripleAction(Transform):
+class DiscreteTripleAction(PolicyAction):
     """One-hot policy action [N, A] -> base (v, omega, d) [N, 3] from :func:`action_table`."""
 
     def __init__(self, table: torch.Tensor | None = None, action_key: str = keys.ACTION) -> None:
-        super().__init__(
-            in_keys=[], out_keys=[], in_keys_inv=[action_key], out_keys_inv=[action_key]
-        )
+        super().__init__(action_key)
         self.register_buffer("table", action_table() if table is None else table)
 
     @property
@@ -51,18 +48,8 @@ class DiscreteTripleAction(Transform):
             )
         return self.table[action.argmax(-1)]
 
-    def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
-        return self.to_base(action)
-
-    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        return next_tensordict
-
-    def transform_input_spec(self, input_spec: Composite) -> Composite:
-        input_spec = input_spec.clone()
-        key = ("full_action_spec", self.in_keys_inv[0])
-        base = input_spec[key]
-        input_spec[key] = OneHot(self.dim, shape=(*base.shape[:-1], self.dim), device=base.device)
-        return input_spec
+    def policy_spec(self, batch_shape: tuple, device, dtype):
+        return OneHot(self.dim, shape=(*batch_shape, self.dim), device=device)
 
 
 def make_qnet(spec: NetworkSpec | None = None, num_actions: int = 45) -> QValueActor:

@@ -87,7 +87,7 @@ def evaluate_method(cfg) -> list[dict]:
 
     from afst_rl.envs import NavigationEnv
     from afst_rl.evaluation.policies import make_policy
-    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
+    from afst_rl.evaluation.render import outcome_text, render_episode, save_png
     from afst_rl.evaluation.runner import run_episodes
     from afst_rl.training.factory import make_env
 
@@ -148,18 +148,15 @@ def evaluate_method(cfg) -> list[dict]:
             if rec.poses is None or rec.commands is None:
                 continue
             ep = scenario.episode(int(cfg.seed), rec.index)
-            outcome = "arrived" if rec.arrived else ("collision" if rec.collided else "timeout")
-            title = f"{loaded.name} {scenario.name} #{rec.index}: {outcome}, {rec.decisions} decisions, {rec.sim_time:.1f} s"
-            img = render_trajectory(
-                ep.grid_map,
-                arc_points(rec.poses[:-1], rec.commands),
-                rec.poses[:-1, :2],
-                ep.start,
-                ep.goal,
-                base.robot.radius,
-                base.goal_radius,
+            title = f"{loaded.name} {scenario.name} #{rec.index}: {outcome_text(rec.arrived, rec.collided)}, {rec.decisions} decisions, {rec.sim_time:.1f} s"
+            img = render_episode(
+                ep,
+                rec.poses,
+                rec.commands,
                 rec.collided,
                 title,
+                base.robot.radius,
+                base.goal_radius,
             )
             save_png(img, out_dir / "figures" / f"{scenario.name}_{rec.index:03d}.png")
     return rows

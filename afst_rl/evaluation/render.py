@@ -109,3 +109,32 @@ def save_png(image: np.ndarray, path: str | Path) -> Path:
     if not cv2.imwrite(str(path), image):
         raise OSError(f"could not write image '{path}'")
     return path
+
+
+def outcome_text(arrived: bool, collided: bool) -> str:
+    """'arrived', 'collision' or 'timeout'."""
+    return "arrived" if arrived else ("collision" if collided else "timeout")
+
+
+def render_episode(
+    episode,
+    poses: np.ndarray,
+    commands: np.ndarray,
+    collided: bool,
+    title: str,
+    robot_radius: float = 0.17,
+    goal_radius: float = 0.3,
+) -> np.ndarray:
+    """Figure of a recorded episode: ``poses`` [K + 1, 3] arc starts and end, ``commands`` [K, 3]
+    executed (v, omega, tau); the planning points are the arc starts."""
+    return render_trajectory(
+        episode.grid_map,
+        arc_points(poses[:-1], commands),
+        poses[:-1, :2],
+        episode.start,
+        episode.goal,
+        robot_radius,
+        goal_radius,
+        collided,
+        title,
+    )

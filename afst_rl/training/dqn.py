@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
@@ -12,7 +11,6 @@ from tensordict.nn import TensorDictSequential
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.modules import EGreedyModule
 from torchrl.objectives import SoftUpdate
-from tqdm import tqdm
 
 from afst_rl import keys
 from afst_rl.baselines.sddqn import make_sddqn_loss
@@ -24,18 +22,15 @@ from afst_rl.training.ppo import (
     build_networks,
     end_epoch,
     make_collector,
+    progress_bar,
+    run_record,
+    start_run,
 )
-from afst_rl.training.seeding import seed_everything
 
 
 def train_dqn(cfg: TrainConfig) -> dict:
     """Train SDDQN; same run-directory layout, logs and checkpoints as PPO."""
-    seed_everything(cfg.seed)
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    run_dir = Path(cfg.run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    run_dir = start_run(cfg)
 
     qnet, _ = build_networks(cfg)
     loss_module = make_sddqn_loss(qnet, cfg.gamma)
@@ -60,12 +55,7 @@ def train_dqn(cfg: TrainConfig) -> dict:
         return save_checkpoint(
             run_dir / name,
             {
-                "arch": {
-                    "method": cfg.method,
-                    "action_dim": cfg.action.dim,
-                    "network": cfg.network.to_dict(),
-                },
-                "config": cfg.to_dict(),
+                **run_record(cfg),
                 "policy": qnet.state_dict(),
                 "q_opt": optimizer.state_dict(),
                 "counters": dict(counters),
@@ -78,13 +68,7 @@ def train_dqn(cfg: TrainConfig) -> dict:
         return counters
     logger = make_logger(cfg.logger, run_dir)
     collector = make_collector(cfg, explore, remaining)
-    bar = tqdm(
-        total=cfg.total_frames,
-        initial=counters["frames"],
-        unit="dec",
-        disable=not cfg.progress,
-        dynamic_ncols=True,
-    )
+    bar = progress_bar(cfg, counters)
     wall_start = time.perf_counter() - counters["wall_time"]
     metrics: dict = {}
     try:

@@ -210,6 +210,34 @@ def batch_stats(data) -> dict:
     return stats
 
 
+def start_run(cfg: TrainConfig) -> Path:
+    """Seed, set threads, create the run directory and save the resolved config.json in it."""
+    seed_everything(cfg.seed)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    run_dir = Path(cfg.run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    return run_dir
+
+
+def run_record(cfg: TrainConfig) -> dict:
+    """Checkpoint entries that describe the run: architecture (checked on load) and config."""
+    arch = {"method": cfg.method, "action_dim": cfg.action.dim, "network": cfg.network.to_dict()}
+    return {"arch": arch, "config": cfg.to_dict()}
+
+
+def progress_bar(cfg: TrainConfig, counters: dict) -> tqdm:
+    """tqdm over decisions with ETA, resuming at the checkpoint's counter."""
+    return tqdm(
+        total=cfg.total_frames,
+        initial=counters["frames"],
+        unit="dec",
+        disable=not cfg.progress,
+        dynamic_ncols=True,
+    )
+
+
 def policy_log_std(actor) -> float:
     """Mean log-std of the Gaussian policy (its state-independent scale parameter)."""
     for name, p in actor.named_parameters():
@@ -232,12 +260,7 @@ def train(cfg: TrainConfig) -> dict:
         from afst_rl.training.dqn import train_dqn
 
         return train_dqn(cfg)
-    seed_everything(cfg.seed)
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    run_dir = Path(cfg.run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    run_dir = start_run(cfg)
 
     actor, value = build_networks(cfg)
     loss_module = ClipPPOLoss(
@@ -269,12 +292,7 @@ def train(cfg: TrainConfig) -> dict:
         return save_checkpoint(
             run_dir / name,
             {
-                "arch": {
-                    "method": cfg.method,
-                    "action_dim": cfg.action.dim,
-                    "network": cfg.network.to_dict(),
-                },
-                "config": cfg.to_dict(),
+                **run_record(cfg),
                 "policy": actor.state_dict(),
                 "value": value.state_dict(),
                 "policy_opt": policy_opt.state_dict(),
@@ -289,13 +307,7 @@ def train(cfg: TrainConfig) -> dict:
         return counters
     logger = make_logger(cfg.logger, run_dir)
     collector = make_collector(cfg, actor, remaining)
-    bar = tqdm(
-        total=cfg.total_frames,
-        initial=counters["frames"],
-        unit="dec",
-        disable=not cfg.progress,
-        dynamic_ncols=True,
-    )
+    bar = progress_bar(cfg, counters)
     wall_start = time.perf_counter() - counters["wall_time"]
     metrics: dict = {}
     try:

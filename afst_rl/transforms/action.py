@@ -50,7 +50,7 @@ def tp_to_base(
     return torch.stack([v_tp / safe_k, w_tp / safe_k, k * tau_tp], dim=-1)
 
 
-class _PolicyAction(Transform):
+class PolicyAction(Transform):
     """Base: maps a ``dim``-D policy action to the env's 3-D (v, omega, d) on the way in."""
 
     dim = 2
@@ -81,13 +81,15 @@ class _PolicyAction(Transform):
         input_spec = input_spec.clone()
         key = ("full_action_spec", self.in_keys_inv[0])
         base = input_spec[key]
-        input_spec[key] = Unbounded(
-            shape=(*base.shape[:-1], self.dim), device=base.device, dtype=base.dtype
-        )
+        input_spec[key] = self.policy_spec(tuple(base.shape[:-1]), base.device, base.dtype)
         return input_spec
 
+    def policy_spec(self, batch_shape: tuple, device, dtype):
+        """Spec of the policy-side action: unbounded raw values by default."""
+        return Unbounded(shape=(*batch_shape, self.dim), device=device, dtype=dtype)
 
-class TPSpaceAction(_PolicyAction):
+
+class TPSpaceAction(PolicyAction):
     """AFST action: raw 2-D -> modified ELU -> TP virtual action -> (v, omega, d) (Eq. 1-2).
 
     Args:
@@ -120,7 +122,14 @@ class TPSpaceAction(_PolicyAction):
         return tp_to_base(action, self.tau_tp, self.max_lin_vel, self.max_ang_vel, self.activation)
 
 
-class FixedDuration(_PolicyAction):
+def squash_velocities(
+    action: torch.Tensor, max_lin_vel: float, max_ang_vel: float
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Raw [..., >=2] -> (v = v_m sigmoid(raw_0), omega = omega_m tanh(raw_1)) inside the limits."""
+    return max_lin_vel * torch.sigmoid(action[..., 0]), max_ang_vel * torch.tanh(action[..., 1])
+
+
+class FixedDuration(PolicyAction):
     """CAMDRL action: raw (v, omega) squashed into the limits, driven for a fixed ``duration``.
 
     ``v = v_m sigmoid(v_raw)``, ``omega = omega_m tanh(omega_raw)``, ``d = duration``.
@@ -142,12 +151,11 @@ class FixedDuration(_PolicyAction):
         self.duration, self.max_lin_vel, self.max_ang_vel = duration, max_lin_vel, max_ang_vel
 
     def to_base(self, action: torch.Tensor) -> torch.Tensor:
-        v = self.max_lin_vel * torch.sigmoid(action[..., 0])
-        w = self.max_ang_vel * torch.tanh(action[..., 1])
+        v, w = squash_velocities(action, self.max_lin_vel, self.max_ang_vel)
         return torch.stack([v, w, torch.full_like(v, self.duration)], dim=-1)
 
 
-class Direct3D(_PolicyAction):
+class Direct3D(PolicyAction):
     """-2D-to-3D ablation: the policy outputs (v, omega, d) directly, squashed into the limits.
 
     ``v = v_m sigmoid``, ``omega = omega_m tanh``, ``d = d_min + (d_max - d_min) sigmoid``.
@@ -175,8 +183,7 @@ class Direct3D(_PolicyAction):
         self.max_lin_vel, self.max_ang_vel = max_lin_vel, max_ang_vel
 
     def to_base(self, action: torch.Tensor) -> torch.Tensor:
-        v = self.max_lin_vel * torch.sigmoid(action[..., 0])
-        w = self.max_ang_vel * torch.tanh(action[..., 1])
+        v, w = squash_velocities(action, self.max_lin_vel, self.max_ang_vel)
         d = self.min_duration + (self.max_duration - self.min_duration) * torch.sigmoid(
             action[..., 2]
         )
