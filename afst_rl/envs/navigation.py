@@ -160,9 +160,11 @@ class NavigationEnv(EnvBase):
             shape=(n,),
         )
         r = self.robot
+        self.action_low = torch.tensor([0.0, -r.max_ang_vel, 0.0])  # [3] (v, omega, d) limits
+        self.action_high = torch.tensor([r.max_lin_vel, r.max_ang_vel, self.max_duration])
         self.action_spec = Bounded(
-            low=torch.tensor([0.0, -r.max_ang_vel, 0.0]).expand(n, 3),
-            high=torch.tensor([r.max_lin_vel, r.max_ang_vel, self.max_duration]).expand(n, 3),
+            low=self.action_low.expand(n, 3),
+            high=self.action_high.expand(n, 3),
             shape=(n, 3),
         )
         self.reward_spec = Unbounded(shape=(n, 1))
@@ -284,10 +286,7 @@ class NavigationEnv(EnvBase):
             raise ValueError(
                 f"action contains NaN or inf for robot(s) {bad}: {action[bad].tolist()}; check the policy output"
             )
-        r = self.robot
-        low = torch.tensor([0.0, -r.max_ang_vel, 0.0], dtype=action.dtype)
-        high = torch.tensor([r.max_lin_vel, r.max_ang_vel, self.max_duration], dtype=action.dtype)
-        return torch.maximum(torch.minimum(action, high), low)
+        return torch.maximum(torch.minimum(action, self.action_high), self.action_low)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self.clip_action(tensordict.get(keys.ACTION).reshape(self.num_envs, 3).float())
