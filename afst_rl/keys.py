@@ -30,3 +30,9 @@ STATE_VALUE = "state_value"
 ACTION_VALUE = "action_value"
 
 NEXT = "next"
+
+# gymnasium ``info`` names that differ from the TensorDict keys above. "episode" is not ours
+# there: gymnasium's RecordEpisodeStatistics and SB3's Monitor write the episode statistics
+# {"r", "l", "t"} under it, so our episode index travels as "episode_index".
+INFO_EPISODE_INDEX = "episode_index"  # int, index of the episode within the seeded stream
+INFO_IS_SUCCESS = "is_success"  # bool, arrival (SB3 reads it at episode end for its success rate)

@@ -67,7 +67,7 @@ def test_gymnasium_env():
     np.testing.assert_allclose(env.action_space.low, [0.0, -0.9, 0.0])
     obs2, reward, terminated, truncated, info = env.step(np.array([0.0, 0.5, 0.5], np.float32))
     assert isinstance(reward, float) and isinstance(terminated, bool) and not terminated
-    assert info[keys.DURATION][0] == pytest.approx(0.5)  # turning on the spot never collides
+    assert info[keys.DURATION] == pytest.approx(0.5)  # turning on the spot never collides
     assert reward == pytest.approx(-12 * 0.5 - 10 * 0.4, abs=1e-4)  # no progress, no event
     assert env.observation_space.contains(obs2)
     again, _ = env.reset(seed=3)

@@ -1,8 +1,29 @@
 """Gymnasium view of the same simulator core (one robot), for users of other RL libraries.
 
 ``gymnasium.make("afst_rl/Navigation-v0", scenario="sparse")``: observation is a Dict of
-``local_map`` [1, 48, 48] and ``goal`` [2]; action is Box (v [m/s], omega [rad/s], d [s]);
-``info`` carries the executed ``duration`` tau and the episode bookkeeping.
+``local_map`` [1, 48, 48] and ``goal`` [2]; action is Box (v [m/s], omega [rad/s], d [s]).
+
+``info`` follows gymnasium's and Stable-Baselines3's conventions: plain scalars, and no key those
+libraries own. ``"episode"`` belongs to RecordEpisodeStatistics / SB3's Monitor (the episode
+statistics {"r", "l", "t"}), so our episode index is ``"episode_index"``; ``"is_success"`` is the
+arrival flag SB3 reads at the end of an episode for its success rate. The entries:
+
+============== ===== =====================================================================
+name           type  meaning
+============== ===== =====================================================================
+duration       float executed time tau of the last decision [s] (0 after a reset)
+collision      bool  the last decision ended in contact
+arrival        bool  the last decision ended within the goal radius
+is_success     bool  = arrival
+path_length    float distance driven in this episode [m]
+sim_time       float simulated time elapsed in this episode [s]
+decisions      int   decisions taken in this episode
+pose           array float32 [3], (x, y, theta) in the world frame [m, m, rad]
+episode_index  int   index of the episode within the scenario's seeded stream
+============== ===== =====================================================================
+
+The batched view of the same core is :class:`afst_rl.envs.vector_env.NavigationVectorEnv`
+(``gymnasium.make_vec``).
 """
 
 from __future__ import annotations
@@ -10,50 +31,82 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import torch
+from tensordict import TensorDictBase
 
 from afst_rl import keys
 from afst_rl.envs.navigation import NavigationEnv
 
-INFO_KEYS = (
-    keys.DURATION,
-    keys.COLLISION,
-    keys.ARRIVAL,
-    keys.PATH_LENGTH,
-    keys.SIM_TIME,
-    keys.DECISIONS,
-    keys.POSE,
-    keys.EPISODE,
+# (info name, TensorDict key of the core's output)
+INFO_FIELDS = (
+    (keys.DURATION, keys.DURATION),
+    (keys.COLLISION, keys.COLLISION),
+    (keys.ARRIVAL, keys.ARRIVAL),
+    (keys.INFO_IS_SUCCESS, keys.ARRIVAL),
+    (keys.PATH_LENGTH, keys.PATH_LENGTH),
+    (keys.SIM_TIME, keys.SIM_TIME),
+    (keys.DECISIONS, keys.DECISIONS),
+    (keys.POSE, keys.POSE),
+    (keys.INFO_EPISODE_INDEX, keys.EPISODE),
 )
+OBS_KEYS = (keys.LOCAL_MAP, keys.GOAL)
+
+
+def make_spaces(core: NavigationEnv) -> tuple[gym.spaces.Dict, gym.spaces.Box]:
+    """Single-robot (observation space, action space) of a core env."""
+    size = core.rasterizer.size
+    observation_space = gym.spaces.Dict(
+        {
+            keys.LOCAL_MAP: gym.spaces.Box(0.0, 1.0, (1, size, size), np.float32),
+            keys.GOAL: gym.spaces.Box(-np.inf, np.inf, (2,), np.float32),
+        }
+    )
+    action_space = gym.spaces.Box(
+        core.action_low.numpy(), core.action_high.numpy(), (3,), np.float32
+    )
+    return observation_space, action_space
+
+
+def batch_observation(td: TensorDictBase) -> dict[str, np.ndarray]:
+    """Observations of all robots as float32 arrays [N, ...] (copies: the core keeps its own)."""
+    return {k: td[k].numpy().astype(np.float32) for k in OBS_KEYS}
+
+
+def batch_info(td: TensorDictBase) -> dict[str, np.ndarray]:
+    """Info of all robots: one array per name, [N] (pose [N, 3]), in the dtypes gymnasium's
+    SyncVectorEnv gives for the single env's values (float64, bool, int64; pose float32)."""
+    info = {}
+    for name, key in INFO_FIELDS:
+        value = td[key].numpy()
+        if key == keys.POSE:
+            info[name] = value.copy()
+        else:
+            value = value[:, 0]
+            info[name] = value.astype(np.float64) if value.dtype.kind == "f" else value.copy()
+    return info
 
 
 class NavigationGymEnv(gym.Env):
-    """Single-robot gymnasium environment. Keyword arguments go to :class:`NavigationEnv`."""
+    """Single-robot gymnasium environment. Keyword arguments go to :class:`NavigationEnv`.
+
+    ``reset(seed=s)`` restarts the episode stream of seed ``s`` (episode 0, 1, ... on later
+    resets); ``reset()`` goes on with the next episode of the current stream.
+    """
 
     metadata = {"render_modes": ["rgb_array"]}
 
     def __init__(self, render_mode: str | None = None, **kwargs) -> None:
         kwargs.pop("num_envs", None)
         self.core = NavigationEnv(num_envs=1, **kwargs)
-        size = self.core.rasterizer.size
-        self.observation_space = gym.spaces.Dict(
-            {
-                keys.LOCAL_MAP: gym.spaces.Box(0.0, 1.0, (1, size, size), np.float32),
-                keys.GOAL: gym.spaces.Box(-np.inf, np.inf, (2,), np.float32),
-            }
-        )
-        spec = self.core.action_spec
-        self.action_space = gym.spaces.Box(
-            spec.space.low[0].numpy(), spec.space.high[0].numpy(), (3,), np.float32
-        )
+        self.observation_space, self.action_space = make_spaces(self.core)
         self.render_mode = render_mode
         self._td = None
         self._path: list[np.ndarray] = []
 
     def _obs(self, td) -> dict:
-        return {k: td[k][0].numpy().astype(np.float32) for k in (keys.LOCAL_MAP, keys.GOAL)}
+        return {k: v[0] for k, v in batch_observation(td).items()}
 
     def _info(self, td) -> dict:
-        return {k: td[k][0].numpy().copy() for k in INFO_KEYS}
+        return {k: v[0] if v.ndim > 1 else v[0].item() for k, v in batch_info(td).items()}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
