@@ -1,4 +1,6 @@
-"""Batched evaluation: run the first E episodes of a scenario's seeded stream with a policy.
+"""The episode runner: run the first E episodes of a scenario's seeded stream with a policy.
+
+It sits below both training (validation) and evaluation (the paper's tables), which import it.
 
 Episode i of (scenario, seed) is the same task on every run and for every batch size; a
 deterministic policy (the Gaussian mean, by default) therefore gives the same result every time.

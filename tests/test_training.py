@@ -15,10 +15,10 @@ from tensordict import TensorDict
 from torchrl.objectives.value import GAE
 
 from afst_rl import keys
+from afst_rl.episodes import EpisodeRecord, EvalSummary, run_episodes
 from afst_rl.evaluation.cli import compose_eval
 from afst_rl.evaluation.cli import main as eval_main
 from afst_rl.evaluation.policies import load_learned
-from afst_rl.evaluation.runner import EpisodeRecord, EvalSummary, run_episodes
 from afst_rl.evaluation.tables import COLUMNS, markdown_table, write_csv
 from afst_rl.modules import NetworkSpec
 from afst_rl.objectives import EGAE, SMDPTD0, make_estimator
@@ -34,7 +34,11 @@ from afst_rl.training.cli import CONF_DIR, config_from_hydra
 from afst_rl.training.cli import main as train_main
 from afst_rl.training.factory import ActionConfig, make_env
 from afst_rl.training.logging import make_logger
-from afst_rl.training.ppo import TrainConfig, build_networks, train
+from afst_rl.training.ppo import PPOConfig as TrainConfig
+from afst_rl.training.ppo import build_networks
+from afst_rl.training.run import evaluate_validation
+from afst_rl.training.seeding import seed_everything
+from afst_rl.training.train import train
 from afst_rl.transforms import Direct3D, FixedDuration, TPSpaceAction
 from afst_rl.world import make_scenario
 
@@ -658,12 +662,12 @@ def test_short_training_improves_success(tmp_path):
         progress=False,
         threads=1,
     )
-    ppo.seed_everything(cfg.seed)
+    seed_everything(cfg.seed)
     initial, _ = build_networks(cfg)
-    before = ppo.evaluate_validation(cfg, initial)
+    before = evaluate_validation(cfg, initial)
     result = train(cfg)
     assert result["frames"] == 32768
     trained = load_learned(tmp_path / "run" / "last.pt").policy
-    after = ppo.evaluate_validation(cfg, trained)
+    after = evaluate_validation(cfg, trained)
     assert after.episodes == before.episodes == 50
     assert after.success_rate > before.success_rate + 0.25, (before, after)

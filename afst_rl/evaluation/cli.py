@@ -86,9 +86,9 @@ def evaluate_method(cfg) -> list[dict]:
     from tqdm import tqdm
 
     from afst_rl.envs import NavigationEnv
+    from afst_rl.episodes import run_episodes
     from afst_rl.evaluation.policies import make_policy
     from afst_rl.evaluation.render import outcome_text, render_episode, save_png
-    from afst_rl.evaluation.runner import run_episodes
     from afst_rl.training.factory import make_env
 
     if cfg.get("threads"):

@@ -32,17 +32,18 @@ class LoadedPolicy:
 
 
 def load_learned(path: str | Path, expect_method: str | None = None) -> LoadedPolicy:
-    """Rebuild the actor of a PPO checkpoint (its config is stored inside)."""
-    from afst_rl.training.ppo import TrainConfig, build_networks
+    """Rebuild the acting network of a checkpoint (PPO actor or SDDQN Q network) from the config
+    stored inside."""
+    from afst_rl.training.train import build_policy, config_from_dict
 
     ckpt = load_checkpoint(path)
-    cfg = TrainConfig.from_dict(ckpt["config"])
+    cfg = config_from_dict(ckpt["config"])
     method = cfg.method if cfg.ablation == "none" else f"{cfg.method}-{cfg.ablation}"
     if expect_method is not None and expect_method != method:
         raise CheckpointError(
             f"checkpoint '{path}' holds a '{method}' policy, not '{expect_method}'; pass the matching method= or checkpoint="
         )
-    actor, _ = build_networks(cfg)
+    actor = build_policy(cfg)
     load_state(actor, ckpt["policy"], "policy", path)
     actor.eval()
     return LoadedPolicy(actor, cfg.action, method, ckpt["config"])

@@ -1,9 +1,14 @@
-"""SDDQN training: epsilon-greedy collection -> replay buffer -> semi-Markov double-DQN updates."""
+"""SDDQN training: epsilon-greedy collection -> replay buffer -> semi-Markov double-DQN updates.
+
+Same run folder, collector, logs and checkpoints as PPO (:mod:`afst_rl.training.run`); its own
+config, :class:`DQNConfig`.
+"""
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import torch
@@ -13,26 +18,53 @@ from torchrl.modules import EGreedyModule
 from torchrl.objectives import SoftUpdate
 
 from afst_rl import keys
-from afst_rl.baselines.sddqn import make_sddqn_loss
+from afst_rl.baselines.sddqn import make_qnet, make_sddqn_loss
 from afst_rl.training.checkpoint import load_checkpoint, load_state, save_checkpoint
+from afst_rl.training.collect import batch_stats, make_collector
 from afst_rl.training.logging import make_logger
-from afst_rl.training.ppo import (
+from afst_rl.training.run import (
     TrainConfig,
-    batch_stats,
-    build_networks,
     end_epoch,
-    make_collector,
+    positive_integers,
     progress_bar,
     run_record,
     start_run,
 )
 
 
-def train_dqn(cfg: TrainConfig) -> dict:
+@dataclass
+class DQNConfig(TrainConfig):
+    """An SDDQN run: the shared :class:`TrainConfig` plus the replay, epsilon and target settings."""
+
+    algorithm: str = "dqn"
+    replay_size: int = 50_000  # transitions
+    batch_size: int = 256
+    updates_per_batch: int = 16  # gradient steps per collected batch
+    q_lr: float = 3e-4
+    eps_init: float = 1.0
+    eps_end: float = 0.05
+    eps_frames: int = 400_000  # decisions over which epsilon anneals
+    target_tau: float = 0.005  # soft target update rate per gradient step
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.algorithm != "dqn":
+            raise ValueError(
+                f"DQNConfig is for algorithm='dqn', got {self.algorithm!r} (PPO: PPOConfig)"
+            )
+        positive_integers(self, "replay_size", "batch_size", "updates_per_batch")
+
+
+def build_qnet(cfg: DQNConfig):
+    """The Q network over the discrete action table (its greedy action is the policy)."""
+    return make_qnet(cfg.network, cfg.action.dim)
+
+
+def train_dqn(cfg: DQNConfig) -> dict:
     """Train SDDQN; same run-directory layout, logs and checkpoints as PPO."""
     run_dir = start_run(cfg)
 
-    qnet, _ = build_networks(cfg)
+    qnet = build_qnet(cfg)
     loss_module = make_sddqn_loss(qnet, cfg.gamma)
     target_update = SoftUpdate(loss_module, tau=cfg.target_tau)
     optimizer = torch.optim.Adam(loss_module.value_network_params.parameters(), lr=cfg.q_lr)
