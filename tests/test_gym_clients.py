@@ -172,3 +172,23 @@ def test_vector_record_episode_statistics():
     assert info["_episode"].all()
     np.testing.assert_array_equal(info["episode"]["l"], [3, 3])
     assert torch.is_tensor(env.unwrapped.core.pose)
+
+
+def test_cleanrl_ppo_loop_runs(monkeypatch):
+    """experiments/cleanrl_ppo.py, a tiny budget: 2 PPO iterations on the native vector env."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "experiments" / "cleanrl_ppo.py"
+    spec = importlib.util.spec_from_file_location("cleanrl_ppo", path)
+    cleanrl_ppo = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, "cleanrl_ppo", cleanrl_ppo)  # its dataclass looks it up
+    spec.loader.exec_module(cleanrl_ppo)
+    args = cleanrl_ppo.parse_args(
+        "--total-timesteps 128 --num-envs 4 --num-steps 16 --num-minibatches 2 "
+        "--update-epochs 1".split()
+    )
+    stats = cleanrl_ppo.train(args)
+    assert stats["iteration"] == 2 and stats["global_step"] == 128
+    assert np.isfinite([stats["pg_loss"], stats["v_loss"], stats["approx_kl"]]).all()
