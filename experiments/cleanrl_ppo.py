@@ -106,6 +106,7 @@ def train(args: Args) -> dict:
     """Run PPO for ``args.total_timesteps`` robot steps; returns the last iteration's stats."""
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
     batch_size = args.num_envs * args.num_steps
     minibatch_size = batch_size // args.num_minibatches
     if minibatch_size < 1:
@@ -139,7 +140,9 @@ def train(args: Args) -> dict:
             # NEXT_STEP autoreset: the step after a done is a reset; its reward (0) carries no
             # learning signal, and done marks where the bootstrapping chain breaks
             rewards[step] = torch.as_tensor(reward, dtype=torch.float32)
-            next_done = torch.as_tensor(np.logical_or(terminations, truncations), dtype=torch.float32)
+            next_done = torch.as_tensor(
+                np.logical_or(terminations, truncations), dtype=torch.float32
+            )
             next_map, next_goal = to_tensors(obs)
             if "episode" in infos:
                 returns_seen += infos["episode"]["r"][infos["_episode"]].tolist()
@@ -160,12 +163,12 @@ def train(args: Args) -> dict:
 
         b_maps, b_goals = maps.reshape(-1, *maps.shape[2:]), goals.reshape(-1, 2)
         b_actions, b_logprobs = actions.reshape(-1, 2), logprobs.reshape(-1)
-        b_adv, b_returns, b_values = advantages.reshape(-1), returns.reshape(-1), values.reshape(-1)
+        b_adv, b_returns = advantages.reshape(-1), returns.reshape(-1)
         b_inds = torch.nonzero(valid).squeeze(-1).numpy()
         mb = max(1, len(b_inds) // args.num_minibatches)
         clipfracs = []
         for _epoch in range(args.update_epochs):
-            np.random.shuffle(b_inds)
+            rng.shuffle(b_inds)
             for s in range(0, len(b_inds), mb):
                 mb_inds = b_inds[s : s + mb]
                 _, newlogprob, entropy, newvalue = agent.get_action_and_value(
