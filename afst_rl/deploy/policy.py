@@ -1,0 +1,65 @@
+"""A checkpoint's decision as one plain module: observation -> raw action -> (v, omega, d).
+
+:class:`DecisionNet` is what ``afst-export`` exports and what :class:`~afst_rl.deploy.Planner`
+runs: the policy's deterministic mean (the action ``afst-eval`` scores) followed by the
+policy-action transform (TP-space, Eq. 1-2, for AFST), so the transform is part of the graph.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+
+from afst_rl import keys
+from afst_rl.training.checkpoint import CheckpointError
+
+EXPORTABLE_KINDS = ("tp", "fixed", "direct3d")  # Gaussian actors whose mean maps to (v, omega, d)
+
+
+class DecisionNet(nn.Module):
+    """(local_map [B, 1, 48, 48], goal [B, 2]) -> [B, 3] (v [m/s], omega [rad/s], d [s]).
+
+    Args:
+        loc_scale: the actor's network, (local_map, goal) -> (loc, scale) of its Gaussian.
+        transform: the policy-action transform (``to_base``: raw action -> (v, omega, d)).
+    """
+
+    def __init__(self, loc_scale: nn.Module, transform: nn.Module) -> None:
+        super().__init__()
+        self.loc_scale = loc_scale
+        self.transform = transform
+
+    def forward(self, local_map: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        loc = self.loc_scale(local_map, goal)[0]  # the Gaussian's mean: the deterministic action
+        return self.transform.to_base(loc)
+
+
+def load_decision_net(checkpoint: str | Path) -> DecisionNet:
+    """The :class:`DecisionNet` of a learned checkpoint (AFST, CAMDRL and the ablations), in
+    eval mode. SDDQN (discrete Q values) and GO-DWA (DWA inside each decision) have no
+    single-network decision and are refused with a clear error."""
+    from afst_rl.evaluation.policies import load_learned
+
+    loaded = load_learned(checkpoint)
+    kind = loaded.action.kind if loaded.action is not None else None
+    if kind not in EXPORTABLE_KINDS:
+        raise CheckpointError(
+            f"checkpoint '{checkpoint}' holds a '{loaded.name}' policy (action kind {kind!r}); "
+            f"only Gaussian actors with action kinds {EXPORTABLE_KINDS} (afst, camdrl and the "
+            "afst ablations) map an observation to (v, omega, d) in one network"
+        )
+    heads = [
+        m.module
+        for m in loaded.policy.modules()
+        if isinstance(m, TensorDictModule)
+        and not isinstance(m, TensorDictSequential)  # the actor itself
+        and list(m.out_keys[:1]) == [keys.LOC]
+    ]
+    if len(heads) != 1:
+        raise CheckpointError(
+            f"checkpoint '{checkpoint}': expected one actor network writing '{keys.LOC}', found {len(heads)}"
+        )
+    return DecisionNet(heads[0], loaded.action.transform()).eval()
