@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import copy
 import functools
+import itertools
 from typing import TYPE_CHECKING
 
+import torch
 from torchrl.collectors import Collector, MultiSyncCollector
 
 from afst_rl import keys
@@ -39,12 +42,66 @@ def make_collector(cfg: TrainConfig, actor, total_frames: int):
     factories = [_env_factory(cfg, w) for w in range(cfg.workers)]
     if cfg.collector == "multisync":
         return MultiSyncCollector(factories, actor, cat_results=0, **common)
-    try:
-        from torchrl.collectors.distributed import RayCollector
-    except ImportError as err:  # pragma: no cover - optional extra
-        raise ImportError("collector=ray needs the ray extra: pip install -e '.[ray]'") from err
-    common.pop("auto_register_policy_transforms")
-    return RayCollector(factories, actor, num_collectors=cfg.workers, sync=True, **common)
+    return RayCollection(cfg, factories, actor, **common)
+
+
+def _contiguous_copy(module: torch.nn.Module) -> torch.nn.Module:
+    """A deep copy of ``module`` whose parameters and buffers are contiguous tensors."""
+    clone = copy.deepcopy(module)
+    for t in itertools.chain(clone.parameters(), clone.buffers()):
+        t.data = t.data.contiguous()
+    return clone
+
+
+class RayCollection:
+    """torchrl's RayCollector (``sync=True``: one batch per remote collector, stacked on dim 0)
+    with the learner's policy mirrored in contiguous tensors.
+
+    RayCollector sends weights with torch.distributed, which takes contiguous tensors only, and
+    receives them into buffers shaped like the remote copy of the policy; the CNN keeps its
+    weights channels-last. So the remote collectors get a contiguous copy of the policy, and
+    :meth:`update_policy_weights_` copies the learner's current weights into that copy before
+    torchrl sends them. Iteration, ``shutdown`` and every other attribute are the RayCollector's.
+
+    Ray itself: a cluster already joined with ``ray.init(...)`` is used as it is; otherwise
+    ``ray_address`` (None: start a local cluster; "auto": join the one ``ray start`` made on
+    this machine; "host:port": join that head node) is passed to ``ray.init``.
+    """
+
+    def __init__(self, cfg: TrainConfig, factories: list, actor, **common) -> None:
+        try:
+            import ray
+            from torchrl.collectors.distributed import RayCollector
+            from torchrl.collectors.distributed.ray import DEFAULT_RAY_INIT_CONFIG
+        except ImportError as err:  # pragma: no cover - optional extra
+            raise ImportError("collector=ray needs the ray extra: pip install -e '.[ray]'") from err
+        common.pop("auto_register_policy_transforms", None)
+        self.actor = actor
+        self.mirror = _contiguous_copy(actor)
+        init = {**DEFAULT_RAY_INIT_CONFIG, "address": cfg.ray_address, "ignore_reinit_error": True}
+        self.collector = RayCollector(
+            factories,
+            self.mirror,
+            num_collectors=cfg.workers,
+            sync=True,
+            ray_init_config=None if ray.is_initialized() else init,
+            **common,
+        )
+        self.collector.update_policy_weights_()  # connect, so the first batch uses them too
+
+    def __iter__(self):
+        return iter(self.collector)
+
+    def update_policy_weights_(self) -> None:
+        with torch.no_grad():
+            for mine, theirs in zip(self.mirror.parameters(), self.actor.parameters(), strict=True):
+                mine.copy_(theirs)
+            for mine, theirs in zip(self.mirror.buffers(), self.actor.buffers(), strict=True):
+                mine.copy_(theirs)
+        self.collector.update_policy_weights_()
+
+    def __getattr__(self, name: str):
+        return getattr(self.collector, name)
 
 
 def batch_stats(data) -> dict:

@@ -38,6 +38,7 @@ class TrainConfig:
     num_envs: int = 128  # robots per worker
     workers: int = 1  # collector processes (1 = in-process)
     collector: str = "sync"  # sync | multisync | ray
+    ray_address: str | None = None  # collector=ray: None = local cluster, "auto", "host:port"
     action: ActionConfig = field(default_factory=ActionConfig)
     # returns
     gamma: float = 0.975  # per second for SMDP targets, per decision for gae
