@@ -1,0 +1,188 @@
+"""Laser-scan front end: a ROS-style 2-D scan and a goal in, a command (v, omega, d) out.
+
+:class:`Planner` builds the policy's observation the way the simulator does — the scan's ranges
+resampled onto the simulator's beams, then the same :class:`~afst_rl.sim.LocalMapRasterizer` —
+and runs the checkpoint's :class:`~afst_rl.deploy.DecisionNet` on it.
+
+The scan is read as ``sensor_msgs/LaserScan`` defines it (a ROS message works as it is, or use
+:class:`LaserScan`): ``ranges[i]`` is measured at ``angle_min + i * angle_increment`` [rad],
+counter-clockwise from the robot's heading (x forward, y left, REP 103), and the scan is taken
+at the robot's centre (transform it into the base frame first if the laser sits elsewhere).
+Values follow REP 117:
+
+========================== =================================================================
+reading                    read as
+========================== =================================================================
+``+inf``, or >= range_max  no return: nothing within the range (the simulator's ``laser_range``)
+``-inf``                   an object closer than ``range_min``: a return at ``range_min``
+``NaN``, or < range_min    no information: the beam's sector of the local map stays unknown
+========================== =================================================================
+
+The policy was trained on ``n_beams`` beams (90) evenly over a 180 deg field of view ahead and a
+``laser_range`` of 3 m. Other scans are resampled: each simulated beam takes the nearest reading
+among the scan's beams inside its sector (the nearest beam by angle when the scan is coarser),
+and readings beyond ``laser_range`` become "no return". A scan that does not cover the field of
+view, or whose ``range_max`` is shorter than ``laser_range``, is refused: the local map would show
+free space the sensor never saw.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import torch
+from torch import nn
+
+from afst_rl import keys
+from afst_rl.deploy.policy import load_decision_net
+from afst_rl.sim import LocalMapRasterizer, beam_angles
+
+
+@dataclass(frozen=True)
+class LaserScan:
+    """The fields of ``sensor_msgs/LaserScan`` the planner reads.
+
+    Args:
+        ranges: [n] ranges [m] (inf / NaN as in REP 117).
+        angle_min: angle of ``ranges[0]`` from the heading, counter-clockwise [rad].
+        angle_increment: angle between consecutive readings [rad] (negative: clockwise scan).
+        range_max: largest valid range of the sensor [m].
+        range_min: smallest valid range of the sensor [m]. Defaults to 0.
+    """
+
+    ranges: Sequence[float] | np.ndarray
+    angle_min: float
+    angle_increment: float
+    range_max: float
+    range_min: float = 0.0
+
+
+class Command(NamedTuple):
+    """A decision: drive ``v`` [m/s] and ``omega`` [rad/s] for ``d`` [s]."""
+
+    v: float
+    omega: float
+    d: float
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+class Planner:
+    """ROS-style laser scan + goal in the robot frame -> (v, omega, d) of a trained policy.
+
+    Args:
+        net: (local_map [B, 1, 48, 48], goal [B, 2]) -> [B, 3] (v, omega, d), e.g. a
+            :class:`~afst_rl.deploy.DecisionNet`.
+        n_beams: beams of the simulated laser the policy was trained with. Defaults to 90.
+        fov: their field of view [rad], centred on the heading. Defaults to pi.
+        laser_range: the simulated laser's range [m]. Defaults to 3.0.
+        robot_radius: footprint radius drawn in the local map [m]. Defaults to 0.17.
+
+    The defaults are :class:`~afst_rl.envs.NavigationEnv`'s.
+    """
+
+    def __init__(
+        self,
+        net: nn.Module,
+        n_beams: int = 90,
+        fov: float = math.pi,
+        laser_range: float = 3.0,
+        robot_radius: float = 0.17,
+    ) -> None:
+        if not (isinstance(n_beams, int) and n_beams >= 1):
+            raise ValueError(f"n_beams must be a positive integer, got {n_beams!r}")
+        if not 0 < fov <= 2 * math.pi:
+            raise ValueError(f"fov must be in (0, 2 pi] rad, got {fov}")
+        if not laser_range > 0:
+            raise ValueError(f"laser_range must be > 0 m, got {laser_range}")
+        self.net = net.eval()
+        self.n_beams, self.fov, self.laser_range = n_beams, float(fov), float(laser_range)
+        self.angles = beam_angles(n_beams, fov).double().numpy()  # [B] beam centres [rad]
+        self.rasterizer = LocalMapRasterizer(
+            n_beams, fov=fov, max_range=laser_range, robot_radius=robot_radius
+        )
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: str | Path, **kwargs) -> Planner:
+        """A planner running the decision of a learned checkpoint (e.g. checkpoints/afst.pt)."""
+        return cls(load_decision_net(checkpoint), **kwargs)
+
+    # ------------------------------------------------------------------ scan -> observation
+    def resample(self, scan) -> np.ndarray:
+        """A scan's ranges on the simulator's beams: float32 [n_beams] in [0, laser_range]
+        (``laser_range``: no return; 0: no information, the sector stays unknown)."""
+        ranges = np.asarray(scan.ranges, dtype=np.float64).reshape(-1)
+        inc, angle_min = float(scan.angle_increment), float(scan.angle_min)
+        range_min, range_max = float(getattr(scan, "range_min", 0.0)), float(scan.range_max)
+        if ranges.size == 0:
+            raise ValueError("laser scan has no ranges")
+        if not (math.isfinite(inc) and inc != 0.0 and math.isfinite(angle_min)):
+            raise ValueError(
+                f"laser scan needs a finite angle_min and a non-zero angle_increment, got "
+                f"angle_min={angle_min}, angle_increment={inc}"
+            )
+        if not range_max >= self.laser_range:
+            raise ValueError(
+                f"laser scan range_max {range_max} m is shorter than the {self.laser_range} m "
+                "the policy was trained with: its local map would show free space the sensor "
+                "cannot see (use a longer-range scan or a policy trained with a shorter laser_range)"
+            )
+        angles = angle_min + inc * np.arange(ranges.size)
+        angles = _wrap(angles)
+        inc = abs(inc)  # a clockwise scan (negative increment) reads the same
+        gap = np.abs(_wrap(angles[None, :] - self.angles[:, None]))  # [B, n] [rad]
+        if not (gap.min(axis=1) <= inc / 2 + 1e-6).all():
+            raise ValueError(
+                f"laser scan covers {math.degrees(angles.min()):.1f} to "
+                f"{math.degrees(angles.max()):.1f} deg with gaps of up to "
+                f"{math.degrees(inc):.2f} deg; the policy needs readings around each of its "
+                f"{self.n_beams} beams over {math.degrees(self.fov):.0f} deg centred on the "
+                "heading (a narrower field of view cannot be filled in)"
+            )
+
+        value = np.minimum(ranges, self.laser_range)  # returns beyond the laser range: none
+        value[(ranges >= range_max) | (ranges == np.inf)] = self.laser_range  # no return
+        value[ranges == -np.inf] = min(range_min, self.laser_range)  # too close to measure
+        unknown = np.isnan(ranges) | (np.isfinite(ranges) & (ranges < range_min))
+        value[unknown] = np.inf  # no information: ignored by the sector minimum below
+
+        sector_width = self.fov / self.n_beams
+        sector = np.floor((angles + self.fov / 2) / sector_width).astype(np.int64)
+        inside = (sector >= 0) & (sector < self.n_beams)
+        out = np.full(self.n_beams, np.inf)
+        np.minimum.at(out, sector[inside], value[inside])
+        empty = np.bincount(sector[inside], minlength=self.n_beams) == 0
+        if empty.any():  # a coarser scan: the nearest reading by angle
+            out[empty] = value[gap[empty].argmin(axis=1)]
+        out[np.isinf(out)] = 0.0  # unknown: the rasteriser leaves a zero-range beam unknown
+        return out.astype(np.float32)
+
+    def observe(self, scan, goal: Sequence[float] | np.ndarray) -> dict[str, np.ndarray]:
+        """The policy's observation: ``local_map`` float32 [1, 48, 48] and ``goal`` float32 [2]
+        (x forward, y left [m], in the robot frame)."""
+        goal = np.asarray(goal, dtype=np.float32).reshape(-1)
+        if goal.shape != (2,) or not np.isfinite(goal).all():
+            raise ValueError(
+                f"goal must be 2 finite numbers (x forward, y left) [m] in the robot frame, got {goal}"
+            )
+        ranges = torch.from_numpy(self.resample(scan))[None]
+        return {keys.LOCAL_MAP: self.rasterizer(ranges)[0].numpy(), keys.GOAL: goal}
+
+    @torch.inference_mode()
+    def plan(self, scan, goal: Sequence[float] | np.ndarray) -> Command:
+        """The command for this scan and goal: drive (v, omega) for d seconds (Mode1), or for
+        the control interval and plan again (Mode2)."""
+        obs = self.observe(scan, goal)
+        action = self.net(
+            torch.from_numpy(obs[keys.LOCAL_MAP])[None], torch.from_numpy(obs[keys.GOAL])[None]
+        )[0]
+        v, omega, d = (float(x) for x in action)
+        return Command(v, omega, d)
