@@ -165,3 +165,15 @@ def test_loads_the_same_decision_as_export(planner, recording):
             torch.from_numpy(recording.local_map[:4]), torch.from_numpy(recording.goal[:4])
         )
     torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_planner_on_the_exported_onnx_graph(planner, recording, tmp_path):
+    from afst_rl.deploy.export import decision_errors, export_onnx
+
+    path = export_onnx(load_decision_net(AFST), tmp_path / "afst.onnx")
+    onnx_planner = Planner.from_exported(path)
+    actions = np.array(
+        [onnx_planner.plan(ros_scan(recording.ranges[t]), recording.goal[t]) for t in range(50)]
+    )
+    err = decision_errors(recording.action[:50], actions.astype(np.float32))
+    assert err["arc"] <= 1e-5 and err["moving"] <= 1e-5

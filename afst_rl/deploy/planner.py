@@ -29,7 +29,7 @@ free space the sensor never saw.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -79,8 +79,8 @@ class Planner:
     """ROS-style laser scan + goal in the robot frame -> (v, omega, d) of a trained policy.
 
     Args:
-        net: (local_map [B, 1, 48, 48], goal [B, 2]) -> [B, 3] (v, omega, d), e.g. a
-            :class:`~afst_rl.deploy.DecisionNet`.
+        net: (local_map [B, 1, 48, 48], goal [B, 2]) -> [B, 3] (v, omega, d) on torch
+            tensors, e.g. a :class:`~afst_rl.deploy.DecisionNet`.
         n_beams: beams of the simulated laser the policy was trained with. Defaults to 90.
         fov: their field of view [rad], centred on the heading. Defaults to pi.
         laser_range: the simulated laser's range [m]. Defaults to 3.0.
@@ -91,7 +91,7 @@ class Planner:
 
     def __init__(
         self,
-        net: nn.Module,
+        net: nn.Module | Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
         n_beams: int = 90,
         fov: float = math.pi,
         laser_range: float = 3.0,
@@ -103,7 +103,7 @@ class Planner:
             raise ValueError(f"fov must be in (0, 2 pi] rad, got {fov}")
         if not laser_range > 0:
             raise ValueError(f"laser_range must be > 0 m, got {laser_range}")
-        self.net = net.eval()
+        self.net = net.eval() if isinstance(net, nn.Module) else net
         self.n_beams, self.fov, self.laser_range = n_beams, float(fov), float(laser_range)
         self.angles = beam_angles(n_beams, fov).double().numpy()  # [B] beam centres [rad]
         self.rasterizer = LocalMapRasterizer(
@@ -114,6 +114,18 @@ class Planner:
     def from_checkpoint(cls, checkpoint: str | Path, **kwargs) -> Planner:
         """A planner running the decision of a learned checkpoint (e.g. checkpoints/afst.pt)."""
         return cls(load_decision_net(checkpoint), **kwargs)
+
+    @classmethod
+    def from_exported(cls, path: str | Path, threads: int = 1, **kwargs) -> Planner:
+        """A planner running an ``afst-export`` file: ``.onnx`` on onnxruntime (no torch
+        needed for the network) or a TorchScript file, on ``threads`` thread(s)."""
+        from afst_rl.deploy.export import load_exported
+
+        run = load_exported(path, threads)
+        return cls(
+            lambda local_map, goal: torch.from_numpy(run(local_map.numpy(), goal.numpy())),
+            **kwargs,
+        )
 
     # ------------------------------------------------------------------ scan -> observation
     def resample(self, scan) -> np.ndarray:
