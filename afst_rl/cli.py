@@ -11,16 +11,36 @@ import numpy as np
 
 
 def bench(argv: list[str] | None = None) -> None:
-    """afst-bench: simulator decisions/s, simulated s per wall s and reset cost."""
-    from afst_rl.evaluation.bench import main
-
+    """afst-bench: simulator decisions/s (resets included, and step-only) and reset cost, or
+    with --train the real training loop's decisions/s and where its time goes."""
     p = argparse.ArgumentParser(prog="afst-bench", description=bench.__doc__)
+    p.add_argument("--train", action="store_true", help="time afst-train's loop instead")
+    p.add_argument("--epochs", type=int, default=5, help="timed training epochs (--train)")
+    p.add_argument("--no-profile", action="store_true", help="skip the profiled run (--train)")
     p.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256], help="batch sizes N")
     p.add_argument("--seconds", type=float, default=3.0, help="wall time per size [s]")
     p.add_argument("--scenario", default="sparse")
     p.add_argument("--mode", default="mode1", choices=["mode1", "mode2"])
+    p.add_argument("--threads", type=int, default=0, help="torch threads (0 = all cores)")
+    p.add_argument("--json", action="store_true", help="one JSON object per result row")
+    p.add_argument(
+        "overrides", nargs="*", help="afst-train overrides for --train, e.g. preset=cpu seed=1"
+    )
     a = p.parse_args(argv)
-    main(tuple(a.sizes), a.seconds, a.scenario, a.mode)
+    if a.overrides and not a.train:
+        p.error(f"overrides {a.overrides} apply only with --train")
+    if a.train:
+        from afst_rl.training.bench import main as train_main
+
+        overrides = [*a.overrides, f"threads={a.threads}", f"scenario={a.scenario}"]
+        overrides.append(f"mode={a.mode}")
+        train_main(overrides, a.epochs, profile=not a.no_profile, as_json=a.json)
+        return
+    from afst_rl.cpu import configure_threads
+    from afst_rl.evaluation.bench import main
+
+    configure_threads(a.threads, who="afst-bench")
+    main(tuple(a.sizes), a.seconds, a.scenario, a.mode, as_json=a.json)
 
 
 def _scenario_from_args(a):

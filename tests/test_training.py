@@ -284,11 +284,11 @@ def _interrupt_after(monkeypatch, epochs: int) -> None:
 def _snapshot_start(monkeypatch) -> dict:
     """Record the actor and value weights at the moment the collector is built (after resume)."""
     seen: dict = {}
-    real_est, real_collector = ppo.make_estimator, ppo.make_collector
+    real_build, real_collector = ppo.build_networks, ppo.make_collector
 
-    def make_estimator(kind, value, *args, **kwargs):
-        seen["value_net"] = value
-        return real_est(kind, value, *args, **kwargs)
+    def build_networks(cfg):
+        actor, seen["value_net"] = real_build(cfg)
+        return actor, seen["value_net"]
 
     def make_collector(cfg, actor, total_frames):
         seen["policy"] = {k: v.clone() for k, v in actor.state_dict().items()}
@@ -296,7 +296,7 @@ def _snapshot_start(monkeypatch) -> dict:
         seen["total_frames"] = total_frames
         return real_collector(cfg, actor, total_frames)
 
-    monkeypatch.setattr(ppo, "make_estimator", make_estimator)
+    monkeypatch.setattr(ppo, "build_networks", build_networks)
     monkeypatch.setattr(ppo, "make_collector", make_collector)
     return seen
 
@@ -454,7 +454,7 @@ def test_missing_or_foreign_checkpoint(tmp_path):
     with pytest.raises(CheckpointError, match="not an afst_rl checkpoint"):
         load_learned(tmp_path / "dict.pt")
     (tmp_path / "junk.pt").write_bytes(b"this is not a zip file")
-    with pytest.raises(CheckpointError, match="cannot read checkpoint"):
+    with pytest.raises(CheckpointError, match="junk.pt' is not a checkpoint"):
         load_checkpoint(tmp_path / "junk.pt")
     with pytest.raises(CheckpointError):
         load_checkpoint(tmp_path)  # a folder

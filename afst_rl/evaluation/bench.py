@@ -64,19 +64,33 @@ def bench_env(
 
 
 def main(
-    sizes=(1, 16, 256), seconds: float = 3.0, scenario: str = "sparse", mode: str = "mode1"
+    sizes=(1, 16, 256),
+    seconds: float = 3.0,
+    scenario: str = "sparse",
+    mode: str = "mode1",
+    as_json: bool = False,
 ) -> list[dict]:
-    print(
-        f"afst-bench: {scenario} {mode}, torch {torch.__version__}, {torch.get_num_threads()} threads, observations included"
-    )
-    print(
-        f"{'N':>5} {'step decisions/s':>17} {'with resets':>12} {'sim s/wall s':>13} {'step ms':>8} {'reset ms/robot':>15} {'reset share':>12}"
-    )
+    """One row per batch size: the headline counts resets (what training sees), step-only
+    second. ``as_json`` prints one JSON object per row instead of the table."""
+    import json
+
+    if not as_json:
+        print(
+            f"afst-bench: {scenario} {mode}, torch {torch.__version__}, {torch.get_num_threads()} threads, observations included"
+        )
+        print(
+            f"{'N':>5} {'decisions/s':>12} {'step-only/s':>12} {'sim s/wall s':>13} {'step ms':>8} {'reset ms/robot':>15} {'reset share':>12}"
+        )
     rows = []
     for n in sizes:
         r = bench_env(n, scenario, mode, seconds)
+        r["mode"] = mode
         rows.append(r)
+        if as_json:
+            print(json.dumps(r), flush=True)
+            continue
         print(
-            f"{n:>5} {r['step_decisions_per_s']:>17.0f} {r['decisions_per_s']:>12.0f} {r['sim_s_per_wall_s']:>13.0f} {r['step_ms']:>8.2f} {r['reset_ms']:>15.2f} {r['reset_share']:>11.1%}"
+            f"{n:>5} {r['decisions_per_s']:>12.0f} {r['step_decisions_per_s']:>12.0f} {r['sim_s_per_wall_s']:>13.0f} {r['step_ms']:>8.2f} {r['reset_ms']:>15.2f} {r['reset_share']:>11.1%}",
+            flush=True,
         )
     return rows

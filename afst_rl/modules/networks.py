@@ -55,7 +55,9 @@ class NavigationNet(nn.Module):
     """(local_map [B, 1, S, S], goal [B, 2]) -> [B, out_dim].
 
     Conv layers (kernel 5/3/3, stride 2 each, ReLU) over the local map, an MLP over goal features,
-    concatenated into a ReLU hidden layer and a linear head.
+    concatenated into a ReLU hidden layer and a linear head. The CNN runs in channels-last memory
+    format (weights and activations): the same function, but oneDNN's small-channel convolutions
+    are about twice as fast that way on CPU (afst-bench --train).
     """
 
     def __init__(self, out_dim: int, spec: NetworkSpec | None = None) -> None:
@@ -64,9 +66,9 @@ class NavigationNet(nn.Module):
         layers, c_in, size = [], 1, spec.map_size
         for i, c in enumerate(spec.channels):
             k = 5 if i == 0 else 3
-            layers += [nn.Conv2d(c_in, c, k, stride=2, padding=k // 2), nn.ReLU()]
+            layers += [nn.Conv2d(c_in, c, k, stride=2, padding=k // 2), nn.ReLU(inplace=True)]
             c_in, size = c, (size + 1) // 2
-        self.cnn = nn.Sequential(*layers, nn.Flatten())
+        self.cnn = nn.Sequential(*layers, nn.Flatten()).to(memory_format=torch.channels_last)
         self.goal_mlp = nn.Sequential(nn.Linear(5, spec.goal_hidden), nn.ReLU())
         self.fuse = nn.Sequential(
             nn.Linear(c_in * size * size + spec.goal_hidden, spec.hidden), nn.ReLU()
@@ -75,7 +77,9 @@ class NavigationNet(nn.Module):
 
     def forward(self, local_map: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         batch = local_map.shape[:-3]
-        m = local_map.reshape(-1, *local_map.shape[-3:])
+        m = local_map.reshape(-1, *local_map.shape[-3:]).contiguous(
+            memory_format=torch.channels_last
+        )
         z = torch.cat([self.cnn(m), self.goal_mlp(goal_features(goal.reshape(-1, 2)))], dim=-1)
         return self.head(self.fuse(z)).reshape(*batch, -1)
 

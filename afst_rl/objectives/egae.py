@@ -59,6 +59,9 @@ def make_estimator(kind: str, value_network, gamma: float, lmbda: float = 0.95, 
             ordinary GAE, gamma per decision, durations ignored).
         gamma: per second for "egae"/"td0", per decision for "gae".
     """
+    # One plain call of the value network per input (obs, next obs): torchrl's default vmap over
+    # the two cannot run the channels-last CNN, and a loop is no slower on CPU.
+    kwargs.setdefault("deactivate_vmap", True)
     if kind == "egae":
         return EGAE(gamma=gamma, lmbda=lmbda, value_network=value_network, **kwargs)
     if kind == "td0":

@@ -11,6 +11,7 @@ import torch
 from torchrl.collectors import Collector, MultiSyncCollector
 
 from afst_rl import keys
+from afst_rl.cpu import resolve_threads
 from afst_rl.training.factory import make_env
 
 if TYPE_CHECKING:
@@ -41,7 +42,17 @@ def make_collector(cfg: TrainConfig, actor, total_frames: int):
         return Collector(_env_factory(cfg, 0)(), actor, **common)
     factories = [_env_factory(cfg, w) for w in range(cfg.workers)]
     if cfg.collector == "multisync":
-        return MultiSyncCollector(factories, actor, cat_results=0, **common)
+        # Workers step their envs at the same time, so each gets cores // workers threads; the
+        # learner runs while they wait and keeps its own count (torchrl would cut it to
+        # threads - workers).
+        return MultiSyncCollector(
+            factories,
+            actor,
+            cat_results=0,
+            num_threads=torch.get_num_threads(),
+            num_sub_threads=resolve_threads(cfg.threads, cfg.workers),
+            **common,
+        )
     return RayCollection(cfg, factories, actor, **common)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +30,16 @@ from afst_rl.training.run import (
     progress_bar,
     run_record,
     start_run,
+)
+
+# What the clipped objective and the value loss read from the batch.
+UPDATE_KEYS = (
+    keys.LOCAL_MAP,
+    keys.GOAL,
+    keys.ACTION,
+    keys.ACTION_LOG_PROB,
+    "advantage",
+    "value_target",
 )
 
 
@@ -91,25 +102,72 @@ def _update(optimizer, loss, params, max_norm) -> float:
     return float(norm)
 
 
-def train_ppo(cfg: PPOConfig) -> dict:
-    """Train and return the final metrics. Writes config.json, checkpoints and logs to run_dir."""
+def update(batch, loss_module: ClipPPOLoss, policy_opt, value_opt, cfg: PPOConfig) -> dict:
+    """One epoch of PPO updates on a batch that carries advantages and value targets.
+
+    ``cfg.policy_iters`` passes of the clipped objective over shuffled minibatches of
+    ``cfg.minibatch_size``, then ``cfg.value_iters`` passes of the smooth-L1 value loss (the two
+    networks are separate, so the order changes nothing but the random permutations).
+
+    Args:
+        batch: TensorDict [B] with at least :data:`UPDATE_KEYS`.
+        loss_module: ClipPPOLoss over the actor and the value network.
+        policy_opt, value_opt: their optimisers.
+        cfg: iterations, minibatch size and gradient clipping.
+
+    Returns:
+        the last minibatch's ``policy_loss``, ``value_loss`` and policy ``grad_norm``, and the
+        wall time of the two phases ``policy_s``, ``value_s`` [s].
+    """
+    policy_params = [p for g in policy_opt.param_groups for p in g["params"]]
+    value_params = [p for g in value_opt.param_groups for p in g["params"]]
+    mb = cfg.minibatch_size or batch.numel()
+    start = time.perf_counter()
+    for _ in range(cfg.policy_iters):
+        for idx in torch.randperm(batch.numel()).split(mb):
+            out = loss_module(batch[idx])
+            policy_loss = out["loss_objective"] + out.get("loss_entropy", torch.zeros(()))
+            grad_norm = _update(policy_opt, policy_loss, policy_params, cfg.max_grad_norm)
+    policy_done = time.perf_counter()
+    for _ in range(cfg.value_iters):
+        for idx in torch.randperm(batch.numel()).split(mb):
+            critic_loss = loss_module.loss_critic(batch[idx])[0].mean()
+            _update(value_opt, critic_loss, value_params, cfg.max_grad_norm)
+    return {
+        "policy_loss": float(out["loss_objective"].detach()),
+        "value_loss": float(critic_loss.detach()),
+        "grad_norm": grad_norm,
+        "policy_s": policy_done - start,
+        "value_s": time.perf_counter() - policy_done,
+    }
+
+
+def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) -> dict:
+    """Train and return the final metrics. Writes config.json, checkpoints and logs to run_dir.
+
+    Args:
+        cfg: the run's settings.
+        on_epoch: called with each epoch's metrics (losses, batch outcomes, and the time split
+            ``collect_s``, ``advantage_s``, ``policy_s``, ``value_s`` [s]) before validation.
+    """
     run_dir = start_run(cfg)
 
     actor, value = build_networks(cfg)
+    # critic_coeff=0: the policy passes compute only the clipped objective (no critic forward on
+    # every policy minibatch); the value passes call loss_critic, the same smooth-L1 loss.
     loss_module = ClipPPOLoss(
         actor,
         value,
         clip_epsilon=cfg.clip_epsilon,
         entropy_coeff=cfg.entropy_coeff,
         normalize_advantage=cfg.normalize_advantage,
-        critic_coeff=1.0,
+        critic_coeff=0.0,
         loss_critic_type="smooth_l1",
     )
-    advantage = make_estimator(cfg.estimator, value, cfg.gamma, cfg.lmbda)
-    policy_params = list(actor.parameters())
-    value_params = list(value.parameters())
-    policy_opt = torch.optim.Adam(policy_params, lr=cfg.policy_lr)
-    value_opt = torch.optim.Adam(value_params, lr=cfg.value_lr)
+    # The estimator reads V(s) and V(s') that the loop writes with one plain call each.
+    advantage = make_estimator(cfg.estimator, None, cfg.gamma, cfg.lmbda)
+    policy_opt = torch.optim.Adam(actor.parameters(), lr=cfg.policy_lr)
+    value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
 
     counters = {"epoch": 0, "frames": 0, "wall_time": 0.0, "best_success": -1.0}
     if cfg.resume:
@@ -146,44 +204,38 @@ def train_ppo(cfg: PPOConfig) -> dict:
     try:
         epoch_start = time.perf_counter()
         for data in collector:
-            collect_time = time.perf_counter() - epoch_start
+            collected = time.perf_counter()
             stats = batch_stats(data)
             data[keys.NEXT, keys.REWARD] = data[keys.NEXT, keys.REWARD] * cfg.reward_scale
             # EGAE over [envs, time]: the collector returns [N, T] (workers stacked on dim 0).
             data = data.reshape(-1, cfg.frames_per_batch // (cfg.num_envs * cfg.workers))
             with torch.no_grad():
+                value(data)
+                value(data[keys.NEXT])
                 advantage(data)
-            flat = data.reshape(-1)
-            mb = cfg.minibatch_size or flat.numel()
-            learn_start = time.perf_counter()
-            for _ in range(cfg.policy_iters):
-                for idx in torch.randperm(flat.numel()).split(mb):
-                    out = loss_module(flat[idx])
-                    policy_loss = out["loss_objective"] + out.get("loss_entropy", torch.zeros(()))
-                    grad_norm = _update(policy_opt, policy_loss, policy_params, cfg.max_grad_norm)
-            for _ in range(cfg.value_iters):
-                for idx in torch.randperm(flat.numel()).split(mb):
-                    critic_loss = loss_module.loss_critic(flat[idx])
-                    critic_loss = critic_loss[0] if isinstance(critic_loss, tuple) else critic_loss
-                    _update(value_opt, critic_loss.mean(), value_params, cfg.max_grad_norm)
+            # Only what the losses read is indexed per minibatch (not the next observations).
+            batch = data.reshape(-1).select(*UPDATE_KEYS)
+            advantaged = time.perf_counter()
+            losses = update(batch, loss_module, policy_opt, value_opt, cfg)
             collector.update_policy_weights_()
-            learn_time = time.perf_counter() - learn_start
+            updated = time.perf_counter()
 
             counters["epoch"] += 1
-            counters["frames"] += flat.numel()
-            counters["wall_time"] = time.perf_counter() - wall_start
+            counters["frames"] += batch.numel()
+            counters["wall_time"] = updated - wall_start
             metrics = {
                 **stats,
-                "policy_loss": float(out["loss_objective"].detach()),
-                "value_loss": float(critic_loss.detach().mean()),
-                "grad_norm": grad_norm,
+                **losses,
                 "log_std": policy_log_std(actor),
-                "decisions_per_s": flat.numel() / (collect_time + learn_time),
-                "collect_s": collect_time,
-                "learn_s": learn_time,
+                "decisions_per_s": batch.numel() / (updated - epoch_start),
+                "collect_s": collected - epoch_start,
+                "advantage_s": advantaged - collected,
+                "learn_s": updated - collected,
                 "frames": counters["frames"],
                 "wall_time": counters["wall_time"],
             }
+            if on_epoch is not None:
+                on_epoch(metrics)
             postfix = {
                 "ep": counters["epoch"],
                 "sr": f"{stats.get('success_rate', float('nan')):.2f}",
@@ -191,7 +243,7 @@ def train_ppo(cfg: PPOConfig) -> dict:
                 "dps": f"{metrics['decisions_per_s']:.0f}",
             }
             if end_epoch(
-                cfg, actor, counters, metrics, checkpoint, logger, bar, flat.numel(), postfix
+                cfg, actor, counters, metrics, checkpoint, logger, bar, batch.numel(), postfix
             ):
                 break
             epoch_start = time.perf_counter()

@@ -13,14 +13,22 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
-import torch
 from tqdm import tqdm
 
+from afst_rl.cpu import configure_threads
+from afst_rl.envs.navigation import MODES
 from afst_rl.episodes import EvalSummary, run_episodes
 from afst_rl.modules import NetworkSpec
+from afst_rl.training.checkpoint import (
+    CheckpointError,
+    load_checkpoint,
+    remove_stray_temporaries,
+)
 from afst_rl.training.collect import COLLECTORS
 from afst_rl.training.factory import ActionConfig, make_env
+from afst_rl.training.logging import LOGGERS, rewind_logs
 from afst_rl.training.seeding import seed_everything
+from afst_rl.world import SCENARIOS
 
 
 @dataclass
@@ -57,7 +65,7 @@ class TrainConfig:
     checkpoint_every: int = 5  # epochs
     logger: str = "csv"  # csv | tensorboard
     resume: str | None = None
-    threads: int = 0  # torch threads in the learner (0 = torch default)
+    threads: int = 0  # torch threads per process (0 = cores // concurrent processes)
     progress: bool = True
 
     def __post_init__(self) -> None:
@@ -67,14 +75,12 @@ class TrainConfig:
             self.network = NetworkSpec.from_dict(self.network)
         if self.collector not in COLLECTORS:
             raise ValueError(f"collector must be one of {COLLECTORS}, got {self.collector!r}")
-        positive_integers(self, "num_envs", "workers", "frames_per_batch", "total_frames")
+        check_settings(self)
         if self.frames_per_batch % (self.num_envs * self.workers):
             raise ValueError(
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of num_envs * workers "
                 f"({self.num_envs} * {self.workers})"
             )
-        if not 0 < self.gamma <= 1:
-            raise ValueError(f"need 0 < gamma <= 1, got gamma={self.gamma}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -97,13 +103,142 @@ def positive_integers(cfg, *names: str) -> None:
             raise ValueError(f"{name} must be a positive integer, got {value!r}")
 
 
+def _integer(low: int) -> tuple:
+    return (
+        lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low
+    ), f"an integer >= {low}"
+
+
+def _number(low: float | None = None, high: float | None = None, open_low=True, open_high=False):
+    def ok(v) -> bool:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return False
+        if low is not None and (v <= low if open_low else v < low):
+            return False
+        return high is None or (v < high if open_high else v <= high)
+
+    if low is None:
+        what = "a finite number"
+    elif high is None:
+        what = f"a number {'>' if open_low else '>='} {low}"
+    else:
+        what = f"a number in {'(' if open_low else '['}{low}, {high}{')' if open_high else ']'}"
+    return ok, what
+
+
+def _optional(rule: tuple) -> tuple:
+    ok, what = rule
+    return (lambda v: v is None or ok(v)), f"null or {what}"
+
+
+def _list_of(rule: tuple) -> tuple:
+    ok, what = rule
+    return (lambda v: isinstance(v, (list, tuple)) and len(v) > 0 and all(map(ok, v))), (
+        f"a non-empty list, each {what}"
+    )
+
+
+_BOOL = ((lambda v: isinstance(v, bool)), "true or false")
+
+# Every numeric (and boolean) setting of every trainer's config, with what it must be; checked
+# when a config is built, before anything is written. Dotted names are fields of ``action`` and
+# ``network``. tests/test_resume.py checks that each numeric field has an entry here.
+SETTING_RULES: dict[str, tuple] = {
+    # TrainConfig
+    "seed": _integer(0),
+    "num_envs": _integer(1),
+    "workers": _integer(1),
+    "gamma": _number(0, 1),
+    "reward_scale": _number(0),
+    "frames_per_batch": _integer(1),
+    "total_frames": _integer(1),
+    "max_wall_time": _optional(_number(0)),
+    "max_grad_norm": _number(0),
+    "eval_every": _integer(1),
+    "eval_episodes": _integer(1),
+    "eval_seed": _integer(0),
+    "checkpoint_every": _integer(1),
+    "threads": _integer(0),
+    "progress": _BOOL,
+    "action.tau_tp": _number(0),
+    "action.fixed_duration": _number(0),
+    "action.min_duration": _number(0, open_low=False),
+    "action.max_duration": _number(0),
+    "action.subgoal_steps": _integer(1),
+    "action.subgoal_radius": _number(0),
+    "network.channels": _list_of(_integer(1)),
+    "network.hidden": _integer(1),
+    "network.goal_hidden": _integer(1),
+    "network.map_size": _integer(1),
+    # PPOConfig
+    "init_loc": _optional(_list_of(_number())),
+    "init_log_std": _number(),
+    "lmbda": _number(0, 1, open_low=False),
+    "policy_lr": _number(0),
+    "value_lr": _number(0),
+    "policy_iters": _integer(1),
+    "value_iters": _integer(1),
+    "minibatch_size": _integer(0),  # 0 = full batch
+    "clip_epsilon": _number(0, 1, open_high=True),
+    "entropy_coeff": _number(0, open_low=False),
+    "normalize_advantage": _BOOL,
+    # DQNConfig
+    "replay_size": _integer(1),
+    "batch_size": _integer(1),
+    "updates_per_batch": _integer(1),
+    "q_lr": _number(0),
+    "eps_init": _number(0, 1, open_low=False),
+    "eps_end": _number(0, 1, open_low=False),
+    "eps_frames": _integer(1),
+    "target_tau": _number(0, 1),
+}
+
+
+def check_settings(cfg) -> None:
+    """Raise ValueError naming the first setting of ``cfg`` that breaks :data:`SETTING_RULES`
+    (and the relations between settings), e.g. "policy_lr must be a number 0 < x, got -0.001"."""
+    for name, (ok, what) in SETTING_RULES.items():
+        owner, _, attr = name.rpartition(".")
+        holder = getattr(cfg, owner) if owner else cfg
+        if not hasattr(holder, attr):
+            continue  # the other trainer's setting
+        value = getattr(holder, attr)
+        if not ok(value):
+            raise ValueError(f"{name} must be {what}, got {value!r}")
+    if not cfg.action.min_duration < cfg.action.max_duration:
+        raise ValueError(
+            f"action.min_duration ({cfg.action.min_duration}) must be < action.max_duration "
+            f"({cfg.action.max_duration})"
+        )
+    init_loc = getattr(cfg, "init_loc", None)
+    if init_loc is not None and len(init_loc) != cfg.action.dim:
+        raise ValueError(
+            f"init_loc must have {cfg.action.dim} entries (the policy action of "
+            f"action.kind={cfg.action.kind!r}), got {list(init_loc)}"
+        )
+    if cfg.mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {cfg.mode!r}")
+    if cfg.logger not in LOGGERS:
+        raise ValueError(f"logger must be one of {LOGGERS}, got {cfg.logger!r}")
+    if cfg.scenario not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {tuple(SCENARIOS)}, got {cfg.scenario!r}")
+
+
 def start_run(cfg: TrainConfig) -> Path:
     """Seed, set threads, create the run directory and save the resolved config.json in it."""
     seed_everything(cfg.seed)
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
+    # The learner and any collector workers take turns (synchronous collection), so each may
+    # use every core; an explicit threads= applies to all of them.
+    configure_threads(cfg.threads, who="afst-train")
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    for stray in remove_stray_temporaries(run_dir):
+        print(f"afst-train: removed {stray}, left by a save that was interrupted", flush=True)
+    if not cfg.resume and (run_dir / "last.pt").exists():
+        raise CheckpointError(
+            f"{run_dir} already holds a run (last.pt): continue it with resume={run_dir / 'last.pt'}, "
+            "or start the new run in another folder (hydra.run.dir=... / run_dir=...)"
+        )
     (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     return run_dir
 
@@ -112,6 +247,130 @@ def run_record(cfg: TrainConfig) -> dict:
     """Checkpoint entries that describe the run: architecture (checked on load) and config."""
     arch = {"method": cfg.method, "action_dim": cfg.action.dim, "network": cfg.network.to_dict()}
     return {"arch": arch, "config": cfg.to_dict()}
+
+
+# Settings a resumed run keeps, by what they fix: the networks' shapes, the method, the action
+# pipeline (what the checkpoint's weights mean), or the policy at initialisation. Every other
+# setting may be changed on resume (e.g. num_envs, total_frames, policy_lr).
+FIXED_ON_RESUME = {
+    "network": "the architecture",
+    "method": "the method",
+    "algorithm": "the method",
+    "ablation": "the method",
+    "estimator": "the method",
+    "action": "the action pipeline",
+    "mode": "the action pipeline",
+    "init_loc": "the initial policy",
+    "init_log_std": "the initial policy",
+}
+
+
+def flat_settings(d: dict, prefix: str = "") -> dict:
+    """{"network": {"hidden": 16}} -> {"network.hidden": 16} (lists as lists, JSON-normalised)."""
+    out = {}
+    for k, v in json.loads(json.dumps(d)).items():
+        if isinstance(v, dict):
+            out.update(flat_settings(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def fixed_differences(saved: dict, settings: dict) -> list[str]:
+    """'name: X in the checkpoint, Y here (the architecture)' for each setting of
+    :data:`FIXED_ON_RESUME` in the flat ``settings`` that differs from the saved config."""
+    old = flat_settings(saved)
+    out = []
+    for name, value in flat_settings(settings).items():
+        what = FIXED_ON_RESUME.get(name.split(".", 1)[0])
+        if what and name in old and old[name] != value:
+            out.append(f"{name}: {old[name]!r} in the checkpoint, {value!r} here ({what} differs)")
+    return out
+
+
+def resume_settings(saved: dict, changes: dict) -> dict:
+    """The saved config dict of a run with the flat ``changes`` ({"num_envs": 32, ...}) applied.
+
+    Raises ValueError when a change would alter a setting of :data:`FIXED_ON_RESUME`.
+    """
+    refused = fixed_differences(saved, changes)
+    if refused:
+        raise ValueError(
+            "a resumed run keeps its architecture, method and action pipeline; drop these "
+            "overrides or start a new run: " + "; ".join(refused)
+        )
+    merged = json.loads(json.dumps(saved))
+    for name, value in changes.items():
+        *parents, leaf = name.split(".")
+        node = merged
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return merged
+
+
+def _readable_checkpoints(folder: Path, skip: Path) -> list[str]:
+    """'path (epoch E, F decisions)' of each other checkpoint in ``folder`` that loads."""
+    good = []
+    for path in sorted(folder.glob("*.pt")):
+        if path.resolve() == skip.resolve():
+            continue
+        try:
+            counters = load_checkpoint(path).get("counters", {})
+        except CheckpointError:
+            continue
+        good.append(f"{path} (epoch {counters.get('epoch')}, {counters.get('frames')} decisions)")
+    return good
+
+
+def load_resumable(path: str | Path) -> dict:
+    """Load the checkpoint a run resumes from. One that does not read is a CheckpointError that
+    lists the checkpoints of the same run that do (training never falls back to one by itself)."""
+    path = Path(path)
+    try:
+        ckpt = load_checkpoint(path)
+    except CheckpointError as err:
+        if not path.is_file():
+            raise
+        good = _readable_checkpoints(path.parent, path)
+        hint = (
+            "checkpoints of this run that do read: "
+            + "; ".join(good)
+            + ". Resume from one of them with resume=<path>; the epochs after it are trained again"
+            if good
+            else "no other checkpoint in its folder reads; start a new run"
+        )
+        raise CheckpointError(f"cannot resume: {err}. {hint}") from err
+    return ckpt
+
+
+def resume_checkpoint(cfg: TrainConfig) -> dict:
+    """Load ``cfg.resume`` (:func:`load_resumable`) for continuing ``cfg``: a CheckpointError
+    when it was trained with another method, architecture or action pipeline than ``cfg`` (a
+    "camdrl" run made of AFST weights is not a camdrl run)."""
+    path = Path(cfg.resume)
+    ckpt = load_resumable(path)
+    saved = ckpt.get("config") or {"method": ckpt["arch"].get("method")}
+    differences = fixed_differences(saved, cfg.to_dict())
+    arch = run_record(cfg)["arch"]
+    if not differences and ckpt["arch"].get("action_dim", arch["action_dim"]) != arch["action_dim"]:
+        differences = [
+            f"action_dim: {ckpt['arch']['action_dim']} in the checkpoint, {arch['action_dim']} here"
+        ]
+    if differences:
+        raise CheckpointError(
+            f"cannot resume '{path}' as this run: " + "; ".join(differences) + ". afst-train "
+            f"resume={path} alone continues the run with its own settings"
+        )
+    return ckpt
+
+
+def prepare_resume(cfg: TrainConfig) -> dict:
+    """Check ``cfg.resume`` (:func:`resume_checkpoint`) and rewind the scalar logs in
+    ``cfg.run_dir`` to its step, so the resumed run logs no step twice; returns the checkpoint."""
+    ckpt = resume_checkpoint(cfg)
+    rewind_logs(cfg.run_dir, int(ckpt.get("counters", {}).get("frames", 0)))
+    return ckpt
 
 
 def progress_bar(cfg: TrainConfig, counters: dict) -> tqdm:

@@ -1,0 +1,128 @@
+"""Training throughput benchmark: the real afst-train loop for a few epochs, timed and profiled.
+
+It composes conf/train.yaml exactly as afst-train does (cpu preset unless overridden), runs
+``warmup + epochs`` epochs of :func:`afst_rl.training.ppo.train_ppo` in a temporary run folder
+with validation off, and reports decisions/s end to end with the split per phase. A second,
+shorter run under cProfile splits the time by who spends it: torch kernels (network and
+simulator compute), torch's Python layer, torchrl, tensordict, afst_rl's own Python, the rest.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import cProfile
+import io
+import pstats
+import statistics
+import tempfile
+from collections import defaultdict
+from collections.abc import Sequence
+
+PHASES = ("collect_s", "advantage_s", "policy_s", "value_s")
+OWNERS = ("torch kernels", "torch python", "torchrl", "tensordict", "afst_rl", "other")
+
+
+def bench_config(overrides: Sequence[str] = (), epochs: int = 1, run_dir: str | None = None):
+    """The PPOConfig afst-train would build for ``overrides``, cut to ``epochs`` epochs."""
+    from hydra import compose, initialize_config_dir
+
+    from afst_rl.training.cli import CONF_DIR, config_from_hydra
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = config_from_hydra(compose("train", overrides=list(overrides)), overrides=overrides)
+    if cfg.algorithm != "ppo":
+        raise ValueError(f"afst-bench --train times the PPO loop; got algorithm={cfg.algorithm!r}")
+    cfg.total_frames = epochs * cfg.frames_per_batch
+    cfg.eval_every = 10**9  # no validation inside the timed epochs
+    cfg.max_wall_time = None
+    cfg.progress = False
+    cfg.run_dir = run_dir or tempfile.mkdtemp(prefix="afst-bench-")
+    return cfg
+
+
+def time_epochs(overrides: Sequence[str] = (), epochs: int = 5, warmup: int = 1) -> dict:
+    """Mean per-epoch figures over ``epochs`` timed epochs after ``warmup`` ones.
+
+    Returns a dict with ``decisions_per_s`` (end to end: collection, EGAE and both update
+    phases), the phases' seconds per epoch (:data:`PHASES`), ``epoch_s`` and the config's
+    ``num_envs``, ``frames_per_batch``, ``policy_iters``, ``value_iters``, ``minibatch_size``.
+    """
+    from afst_rl.training.ppo import train_ppo
+
+    cfg = bench_config(overrides, warmup + epochs)
+    rows: list[dict] = []
+    with contextlib.redirect_stdout(io.StringIO()):  # the loop's per-epoch JSON lines
+        train_ppo(cfg, on_epoch=rows.append)
+    timed = rows[warmup:]
+    out = {k: statistics.fmean(r[k] for r in timed) for k in PHASES}
+    out["epoch_s"] = sum(out[k] for k in PHASES)
+    out["decisions_per_s"] = statistics.fmean(r["decisions_per_s"] for r in timed)
+    for k in ("num_envs", "frames_per_batch", "policy_iters", "value_iters", "minibatch_size"):
+        out[k] = getattr(cfg, k)
+    return out
+
+
+def _owner(filename: str, funcname: str) -> str:
+    if filename == "~":  # a C function: which library's kernel it is
+        return "torch kernels" if "torch" in funcname or "Tensor" in funcname else "other"
+    for owner in ("torchrl", "tensordict", "afst_rl"):
+        if f"/{owner}/" in filename:
+            return owner
+    return "torch python" if "/torch/" in filename else "other"
+
+
+def profile_shares(overrides: Sequence[str] = (), epochs: int = 2) -> dict[str, float]:
+    """Share of profiled time (self time per function, grouped by :data:`OWNERS`) over
+    ``epochs`` epochs after one warm-up epoch. cProfile slows Python-heavy code more than
+    kernels, so the Python shares are upper bounds."""
+    from afst_rl.training.ppo import train_ppo
+
+    cfg = bench_config(overrides, 1 + epochs)
+    profiler = cProfile.Profile()
+    seen = {"epochs": 0}
+
+    def on_epoch(_metrics: dict) -> None:
+        seen["epochs"] += 1
+        if seen["epochs"] == 1:
+            profiler.enable()
+        elif seen["epochs"] == 1 + epochs:
+            profiler.disable()
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        train_ppo(cfg, on_epoch=on_epoch)
+    totals: dict[str, float] = defaultdict(float)
+    for (filename, _line, funcname), stat in pstats.Stats(profiler).stats.items():
+        totals[_owner(filename, funcname)] += stat[2]  # tottime: self time
+    whole = sum(totals.values()) or 1.0
+    return {owner: totals[owner] / whole for owner in OWNERS}
+
+
+def main(
+    overrides: Sequence[str] = (), epochs: int = 5, profile: bool = True, as_json: bool = False
+) -> dict:
+    """Print (or emit as one JSON line) the timed figures and the profile shares."""
+    import json
+
+    import torch
+
+    result = time_epochs(overrides, epochs)
+    if profile:
+        result["profile_shares"] = profile_shares(overrides)
+    if as_json:
+        print(json.dumps(result))
+        return result
+    print(
+        f"afst-bench --train: {result['num_envs']} robots, {result['frames_per_batch']} decisions "
+        f"per epoch, {result['policy_iters']} + {result['value_iters']} passes of "
+        f"{result['minibatch_size']}, torch {torch.__version__}, {torch.get_num_threads()} threads, "
+        f"mean of {epochs} epochs"
+    )
+    print(f"  decisions/s (end to end): {result['decisions_per_s']:.0f}")
+    for k in PHASES:
+        share = result[k] / result["epoch_s"]
+        print(f"  {k[:-2]:<10} {1e3 * result[k]:7.0f} ms/epoch  {share:6.1%}")
+    if profile:
+        print("  profiled self time by owner (cProfile, 2 epochs):")
+        for owner, share in result["profile_shares"].items():
+            print(f"    {owner:<14} {share:6.1%}")
+    return result
