@@ -19,7 +19,7 @@ resolution: 0.05  # [m/px] for a plain image map
 start: null
 goal: null
 tasks: null
-threads: 0  # torch threads (0 = torch default; 1 is fastest beside a training job)
+threads: 0  # torch threads (0 = all cores; the choice is printed at start-up)
 dwa: {}  # filled from conf/dwa.yaml; override fields as dwa.predict_time=2.0
 hydra:
   run:

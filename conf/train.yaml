@@ -17,7 +17,7 @@ scenario: sparse
 mode: mode1
 resume: null  # path to a checkpoint (last.pt) to continue from, counters included
 progress: true
-threads: 0
+threads: 0  # torch threads per process (0 = cores // concurrent processes; printed at start-up)
 eval_every: 10
 eval_episodes: 100
 eval_seed: 10000

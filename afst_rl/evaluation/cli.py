@@ -82,17 +82,16 @@ def load_tasks(path) -> np.ndarray:
 
 def evaluate_method(cfg) -> list[dict]:
     """Run cfg.method on each scenario; returns result rows (and writes figures)."""
-    import torch
     from tqdm import tqdm
 
+    from afst_rl.cpu import configure_threads
     from afst_rl.envs import NavigationEnv
     from afst_rl.episodes import run_episodes
     from afst_rl.evaluation.policies import make_policy
     from afst_rl.evaluation.render import outcome_text, render_episode, save_png
     from afst_rl.training.factory import make_env
 
-    if cfg.get("threads"):
-        torch.set_num_threads(int(cfg.threads))
+    configure_threads(int(cfg.get("threads") or 0), who="afst-eval")
     loaded = make_policy(str(cfg.method), cfg.checkpoint, **dict(cfg.get("dwa") or {}))
     names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
     out_dir = Path(str(cfg.output_dir))
