@@ -109,6 +109,7 @@ class Planner:
         self.rasterizer = LocalMapRasterizer(
             n_beams, fov=fov, max_range=laser_range, robot_radius=robot_radius
         )
+        self._layout_cache: tuple | None = None  # (scan geometry, its layout)
 
     @classmethod
     def from_checkpoint(cls, checkpoint: str | Path, **kwargs) -> Planner:
@@ -147,18 +148,7 @@ class Planner:
                 "the policy was trained with: its local map would show free space the sensor "
                 "cannot see (use a longer-range scan or a policy trained with a shorter laser_range)"
             )
-        angles = angle_min + inc * np.arange(ranges.size)
-        angles = _wrap(angles)
-        inc = abs(inc)  # a clockwise scan (negative increment) reads the same
-        gap = np.abs(_wrap(angles[None, :] - self.angles[:, None]))  # [B, n] [rad]
-        if not (gap.min(axis=1) <= inc / 2 + 1e-6).all():
-            raise ValueError(
-                f"laser scan covers {math.degrees(angles.min()):.1f} to "
-                f"{math.degrees(angles.max()):.1f} deg with gaps of up to "
-                f"{math.degrees(inc):.2f} deg; the policy needs readings around each of its "
-                f"{self.n_beams} beams over {math.degrees(self.fov):.0f} deg centred on the "
-                "heading (a narrower field of view cannot be filled in)"
-            )
+        sector, inside, order, starts, fill, nearest = self._layout(ranges.size, angle_min, inc)
 
         value = np.minimum(ranges, self.laser_range)  # returns beyond the laser range: none
         value[(ranges >= range_max) | (ranges == np.inf)] = self.laser_range  # no return
@@ -166,16 +156,46 @@ class Planner:
         unknown = np.isnan(ranges) | (np.isfinite(ranges) & (ranges < range_min))
         value[unknown] = np.inf  # no information: ignored by the sector minimum below
 
-        sector_width = self.fov / self.n_beams
-        sector = np.floor((angles + self.fov / 2) / sector_width).astype(np.int64)
-        inside = (sector >= 0) & (sector < self.n_beams)
         out = np.full(self.n_beams, np.inf)
-        np.minimum.at(out, sector[inside], value[inside])
-        empty = np.bincount(sector[inside], minlength=self.n_beams) == 0
-        if empty.any():  # a coarser scan: the nearest reading by angle
-            out[empty] = value[gap[empty].argmin(axis=1)]
+        if starts.size:  # the nearest reading in each sector that has readings
+            out[fill] = np.minimum.reduceat(value[inside][order], starts)
+        out[~fill] = value[nearest]  # a coarser scan: the nearest reading by angle
         out[np.isinf(out)] = 0.0  # unknown: the rasteriser leaves a zero-range beam unknown
         return out.astype(np.float32)
+
+    def _layout(self, n: int, angle_min: float, inc: float) -> tuple:
+        """Where a scan's readings go, fixed by its geometry (cached: a sensor keeps it).
+
+        Returns (sector [n], inside [n], order, starts, fill [B], nearest): reading i falls in
+        the simulated beam ``sector[i]`` when ``inside[i]``; ``order`` sorts the inside readings
+        by sector and ``starts`` begins each of the sectors ``fill`` that hold readings; the
+        other sectors take the reading ``nearest`` to their beam.
+        """
+        key = (n, angle_min, inc)
+        if self._layout_cache is not None and self._layout_cache[0] == key:
+            return self._layout_cache[1]
+        angles = _wrap(angle_min + inc * np.arange(n))
+        inc = abs(inc)  # a clockwise scan (negative increment) reads the same
+        gap = np.abs(_wrap(angles[None, :] - self.angles[:, None]))  # [B, n] [rad]
+        if not (gap.min(axis=1) <= inc / 2 + 1e-6).all():
+            raise ValueError(
+                f"laser scan covers {math.degrees(angles.min()):.1f} to "
+                f"{math.degrees(angles.max()):.1f} deg in steps of {math.degrees(inc):.2f} "
+                f"deg; the policy needs readings around each of its {self.n_beams} beams over "
+                f"{math.degrees(self.fov):.0f} deg centred on the heading (a narrower field of "
+                "view cannot be filled in)"
+            )
+        sector = np.floor((angles + self.fov / 2) / (self.fov / self.n_beams)).astype(np.int64)
+        inside = (sector >= 0) & (sector < self.n_beams)
+        order = np.argsort(sector[inside], kind="stable")
+        sorted_sector = sector[inside][order]
+        fill = np.zeros(self.n_beams, dtype=bool)
+        fill[sorted_sector] = True
+        starts = np.flatnonzero(np.r_[True, np.diff(sorted_sector) != 0]) if order.size else order
+        nearest = gap[~fill].argmin(axis=1)
+        layout = (sector, inside, order, starts, fill, nearest)
+        self._layout_cache = (key, layout)
+        return layout
 
     def observe(self, scan, goal: Sequence[float] | np.ndarray) -> dict[str, np.ndarray]:
         """The policy's observation: ``local_map`` float32 [1, 48, 48] and ``goal`` float32 [2]
