@@ -78,6 +78,7 @@ def run_episodes(
     deterministic: bool = True,
     record_paths: int = 0,
     progress: Callable[[int], None] | None = None,
+    sample_seed: int = 0,
 ) -> EvalSummary:
     """Run episodes 0 .. episodes-1 of ``env``'s stream (``env`` freshly seeded, any batch size).
 
@@ -88,13 +89,25 @@ def run_episodes(
         deterministic: act with the distribution's mode/mean instead of sampling.
         record_paths: keep poses and commands of the first this-many episodes (for figures).
         progress: called with the number of finished episodes after each step.
+        sample_seed: seeds the action noise when sampling (``deterministic=False``), so a
+            rerun with the same batch size gives the same episodes; torch's global generator
+            is left as it was.
     """
+    if deterministic:
+        return _run_episodes(
+            env, policy, episodes, ExplorationType.DETERMINISTIC, record_paths, progress
+        )
+    with torch.random.fork_rng():
+        torch.manual_seed(sample_seed)
+        return _run_episodes(env, policy, episodes, ExplorationType.RANDOM, record_paths, progress)
+
+
+def _run_episodes(env, policy, episodes, exploration, record_paths, progress) -> EvalSummary:
     base = env.base_env if hasattr(env, "base_env") else env
     n = base.num_envs
     records: dict[int, EpisodeRecord] = {}
     planning = torch.zeros(n, dtype=torch.float64)
     paths: dict[int, list] = {}
-    exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
     td = env.reset()
     for _ in range(episodes * (base.max_decisions + 1)):  # bound: every episode ends by truncation
         idx = td[keys.EPISODE].reshape(n).tolist()

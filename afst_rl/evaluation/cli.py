@@ -122,6 +122,7 @@ def evaluate_method(cfg) -> list[dict]:
             loaded.policy,
             int(cfg.episodes),
             deterministic=not cfg.sample,
+            sample_seed=int(cfg.seed),
             record_paths=int(cfg.figures),
             progress=lambda k, bar=bar: bar.update(k - bar.n),
         )

@@ -23,6 +23,8 @@ class ActionConfig:
             sub-goal that DWA drives to for ``subgoal_steps`` control periods).
         activation: "elu" or "relu" (-ELU), for "tp". tau_tp: TP time scale [s].
         fixed_duration: action duration of "fixed" [s]. min_duration/max_duration: range of "direct3d" [s].
+        duration_cap: the longest d the env executes, for every kind [s] (it clips longer ones).
+            The paper's AFST has no cap (its appendix, footnote 2); 4 s = 2.4 m at v_m.
     """
 
     kind: str = "tp"
@@ -33,10 +35,13 @@ class ActionConfig:
     max_duration: float = 2.0
     subgoal_steps: int = 5
     subgoal_radius: float = 2.5
+    duration_cap: float = 4.0
 
     def __post_init__(self) -> None:
         if self.kind not in ACTION_KINDS:
             raise ValueError(f"action kind must be one of {ACTION_KINDS}, got {self.kind!r}")
+        if not self.duration_cap > 0:
+            raise ValueError(f"action.duration_cap must be > 0 s, got {self.duration_cap!r}")
 
     @property
     def dim(self) -> int:
@@ -89,6 +94,7 @@ def make_env(
         )
         env.max_radius = action.subgoal_radius
         return TransformedEnv(env, RewardSum()) if track_return else TransformedEnv(env)
+    env_kwargs.setdefault("max_duration", action.duration_cap)
     base = NavigationEnv(scenario, num_envs=num_envs, seed=seed, mode=mode, **env_kwargs)
     transforms = [action.transform(base.robot)]
     if track_return:
