@@ -1,4 +1,14 @@
-"""Atomic checkpoints that load with ``weights_only=True``, and policies rebuilt from them."""
+"""Atomic checkpoints that load with ``weights_only=True``, and policies rebuilt from them.
+
+A save writes ``<name>.<random>.tmp`` beside the target and renames it over the target, so a
+checkpoint on disk is always whole: a kill during a save leaves at worst that temporary file,
+which :func:`remove_stray_temporaries` deletes when the next run starts in the folder.
+
+A checkpoint that cannot be read all the same (cut short by a copy, a full disk, a foreign file
+named ``.pt``) is reported as "not a checkpoint". Resuming from it fails with that error and the
+list of the run's checkpoints that do read (``best.pt``, ...): training never falls back to an
+older checkpoint by itself, since that would quietly redo or lose epochs.
+"""
 
 from __future__ import annotations
 
@@ -48,10 +58,23 @@ def load_checkpoint(path: str | Path) -> dict:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:
-        raise CheckpointError(f"cannot read checkpoint '{path}': {err}") from err
+        reason = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        raise CheckpointError(
+            f"'{path}' is not a checkpoint: torch.load cannot read it ({reason}); a text or "
+            "random file, or one cut short by an interrupted copy, reads like this"
+        ) from err
     if not isinstance(payload, dict) or "policy" not in payload or "arch" not in payload:
         raise CheckpointError(f"'{path}' is not an afst_rl checkpoint (no 'policy'/'arch' entries)")
     return payload
+
+
+def remove_stray_temporaries(folder: str | Path) -> list[Path]:
+    """Delete the ``*.pt.*.tmp`` files that a save interrupted by a kill left in ``folder``;
+    returns them. (A finished save renames its temporary file, so any left over is garbage.)"""
+    stray = sorted(Path(folder).glob("*.pt.*.tmp"))
+    for path in stray:
+        path.unlink(missing_ok=True)
+    return stray
 
 
 def load_state(module: torch.nn.Module, state: dict, what: str, path: str | Path = "") -> None:

@@ -1,21 +1,118 @@
-"""afst-train: the Hydra front end of :func:`afst_rl.training.train.train`."""
+"""afst-train: the Hydra front end of :func:`afst_rl.training.train.train`.
+
+``afst-train resume=RUN/last.pt [overrides]`` continues a run: the settings are the run's own
+(the checkpoint's stored config), the folder is the run's own (the checkpoint's), and only the
+overrides given on the command line change anything; they are printed. An override that would
+change the architecture, the method or the action pipeline is refused
+(:data:`afst_rl.training.run.FIXED_ON_RESUME`). ``hydra.run.dir=NEW`` continues the run in
+another folder instead.
+"""
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
 
+def _override_name(override: str) -> str:
+    """ "+a.b=1" -> "a.b" (the dotted key a command-line override sets)."""
+    return override.lstrip("+~").split("=", 1)[0]
+
+
 def _override_keys(overrides: Sequence[str]) -> set[str]:
     """Top-level keys that command-line overrides set ("+a.b=1" -> "a"); Hydra's own skipped."""
-    names = {o.lstrip("+~").split("=", 1)[0].split(".", 1)[0] for o in overrides}
+    names = {_override_name(o).split(".", 1)[0] for o in overrides}
     return names - {"hydra"}
 
 
-def config_from_hydra(cfg, run_dir: str | None = None, overrides: Sequence[str] = ()):
+def explicit_settings(
+    cfg, overrides: Sequence[str], choices: Mapping[str, str | None]
+) -> dict[str, object]:
+    """{dotted name: value in the resolved ``cfg``} of every setting the command line sets:
+    each ``key=value`` override, and each key that the chosen option of an overridden config
+    group sets (``method=camdrl`` sets method, action.kind, estimator, gamma, ...;
+    ``preset=`` or ``collector=`` also brings the matching ``preset_collector`` option).
+    ``resume`` and Hydra's own settings are left out."""
+    from omegaconf import OmegaConf
+
+    from afst_rl.training.run import flat_settings
+
+    names, groups = set(), set()
+    for override in overrides:
+        name = _override_name(override)
+        if name.split(".", 1)[0] in ("hydra", "resume"):
+            continue
+        (groups if (CONF_DIR / name).is_dir() else names).add(name)
+    if groups & {"preset", "collector"}:
+        groups.add("preset_collector")
+    for group in groups:
+        option = choices.get(group)
+        path = CONF_DIR / group / f"{option}.yaml"
+        if option and path.is_file():
+            names |= set(flat_settings(OmegaConf.to_container(OmegaConf.load(path)) or {}))
+    values = {}
+    for name in names:
+        value = OmegaConf.select(cfg, name)
+        if OmegaConf.is_config(value):
+            value = OmegaConf.to_container(value, resolve=True)
+        values.update(flat_settings({name: value}) if isinstance(value, dict) else {name: value})
+    return dict(sorted(values.items()))
+
+
+def resumed_config(resume: str, changes: dict, run_dir: str):
+    """The config of the run that ``resume`` belongs to, continued in ``run_dir`` with the flat
+    ``changes`` applied (:func:`afst_rl.training.run.resume_settings`)."""
+    import json
+
+    from afst_rl.training.run import load_resumable, resume_settings
+    from afst_rl.training.train import config_class
+
+    path = Path(resume)
+    ckpt = load_resumable(path)
+    saved = ckpt.get("config")
+    if saved is None and (path.parent / "config.json").is_file():
+        saved = json.loads((path.parent / "config.json").read_text())
+    if saved is None:
+        raise ValueError(f"'{path}' stores no config and has no config.json beside it")
+    config_cls = config_class(saved.get("algorithm", "ppo"))
+    foreign = sorted({k.split(".", 1)[0] for k in changes} - set(config_cls.__dataclass_fields__))
+    if foreign:
+        raise ValueError(
+            f"setting(s) {foreign} do not apply to the resumed run (algorithm="
+            f"{saved.get('algorithm', 'ppo')!r}, {config_cls.__name__})"
+        )
+    merged = resume_settings(saved, changes)
+    merged.update(resume=str(path), run_dir=run_dir)
+    return config_cls.from_dict(merged), saved, ckpt.get("counters", {})
+
+
+def resume_report(resume: str, run_dir: str, saved: dict, changes: dict, counters: dict) -> str:
+    """What a resume does, for the console: where, from which counters, and each change."""
+    from afst_rl.training.run import flat_settings
+
+    old = flat_settings(saved)
+    head = (
+        f"afst-train: resuming {resume} (epoch {counters.get('epoch')}, {counters.get('frames')} "
+        f"decisions) in {run_dir}"
+    )
+    if not changes:
+        return head + " with the run's own settings (no overrides)"
+    lines = [
+        f"  {k}: {old.get(k)!r} -> {v!r}" + ("" if old.get(k) != v else " (unchanged)")
+        for k, v in changes.items()
+    ]
+    return head + "; command-line overrides:\n" + "\n".join(lines)
+
+
+def config_from_hydra(
+    cfg,
+    run_dir: str | None = None,
+    overrides: Sequence[str] = (),
+    choices: Mapping[str, str | None] | None = None,
+):
     """Resolved Hydra config -> the plain config of its ``algorithm`` (PPOConfig or DQNConfig);
     library code never sees a DictConfig.
 
@@ -23,6 +120,9 @@ def config_from_hydra(cfg, run_dir: str | None = None, overrides: Sequence[str] 
     method=sddqn, the SDDQN ones; the chosen trainer's config drops the other's. A key that no
     trainer knows is an error, and so is one of the other trainer's keys set on the command line
     (``overrides``, e.g. ``method=sddqn policy_iters=5``), which would otherwise be ignored.
+
+    With ``resume`` set, the config is the resumed run's own with only the command-line
+    ``overrides`` applied (:func:`resumed_config`; ``choices`` are Hydra's chosen group options).
     """
     from omegaconf import OmegaConf
 
@@ -39,6 +139,9 @@ def config_from_hydra(cfg, run_dir: str | None = None, overrides: Sequence[str] 
         raise ValueError(
             f"unknown training setting(s) {unknown}; see conf/train.yaml for the valid keys"
         )
+    if d.get("resume"):
+        changes = explicit_settings(cfg, overrides, choices or {})
+        return resumed_config(d["resume"], changes, d["run_dir"])[0]
     foreign = sorted((_override_keys(overrides) & set(d)) - set(config_cls.__dataclass_fields__))
     if foreign:
         raise ValueError(
@@ -48,11 +151,24 @@ def config_from_hydra(cfg, run_dir: str | None = None, overrides: Sequence[str] 
     return config_cls.from_dict(d)
 
 
+def _resume_arguments(args: list[str]) -> list[str]:
+    """``resume=RUN/ckpt.pt`` without ``hydra.run.dir``: run Hydra's job in the checkpoint's run
+    folder (the one holding its config.json), writing no new .hydra/ there."""
+    resume = next((a.split("=", 1)[1] for a in args if a.startswith("resume=")), "")
+    folder = Path(resume.strip("'\"")).parent
+    if resume in ("", "null") or any(a.startswith("hydra.run.dir=") for a in args):
+        return args
+    if not (folder / "config.json").is_file():
+        return args  # not a run folder: config_from_hydra says so
+    return [*args, f"hydra.run.dir='{folder}'", "hydra.output_subdir=null"]
+
+
 def main(argv: list[str] | None = None) -> int:
     import hydra
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import DictConfig
 
+    from afst_rl.training.checkpoint import CheckpointError
     from afst_rl.training.train import train
 
     if not CONF_DIR.is_dir():
@@ -62,22 +178,43 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     status = {"code": 0}
+    args = _resume_arguments(list(sys.argv[1:] if argv is None else argv))
+    run_dir_given = any(a.startswith("hydra.run.dir=") for a in (argv or sys.argv[1:]))
 
     @hydra.main(config_path=str(CONF_DIR), config_name="train", version_base="1.3")
     def _run(cfg: DictConfig) -> None:
         hydra_cfg = HydraConfig.get()
+        run_dir, task = hydra_cfg.runtime.output_dir, hydra_cfg.overrides.task
         try:
-            tc = config_from_hydra(cfg, hydra_cfg.runtime.output_dir, hydra_cfg.overrides.task)
+            if not cfg.get("resume"):
+                tc = config_from_hydra(cfg, run_dir, task)
+            else:
+                if not run_dir_given and not (Path(cfg.resume).parent / "config.json").is_file():
+                    raise ValueError(
+                        f"'{cfg.resume}' is not in a run folder (no config.json beside it); "
+                        "name the folder the continued run writes to: hydra.run.dir=runs/..."
+                    )
+                changes = explicit_settings(cfg, task, hydra_cfg.runtime.choices)
+                tc, saved, counters = resumed_config(str(cfg.resume), changes, run_dir)
+                print(resume_report(tc.resume, run_dir, saved, changes, counters), flush=True)
         except (ValueError, TypeError) as err:
             print(f"error: bad training config: {err}", file=sys.stderr)
             status["code"] = 2
             return
-        result = train(tc)
+        except CheckpointError as err:
+            print(f"error: {err}", file=sys.stderr)
+            status["code"] = 2
+            return
+        try:
+            result = train(tc)
+        except CheckpointError as err:
+            print(f"error: {err}", file=sys.stderr)
+            status["code"] = 2
+            return
         print(
             f"done: {result.get('epoch')} epochs, {result.get('frames')} decisions, {result.get('wall_time', 0):.0f} s; checkpoint {tc.run_dir}/last.pt"
         )
 
-    if argv is not None:
-        sys.argv = [sys.argv[0], *argv]
+    sys.argv = [sys.argv[0], *args]
     _run()
     return status["code"]

@@ -104,9 +104,8 @@ def positive_integers(cfg, *names: str) -> None:
 
 
 def _integer(low: int) -> tuple:
-    return (
-        lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low
-    ), f"an integer >= {low}"
+    what = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer >= {low}")
+    return (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low), what
 
 
 def _number(low: float | None = None, high: float | None = None, open_low=True, open_high=False):
@@ -166,6 +165,7 @@ SETTING_RULES: dict[str, tuple] = {
     "action.max_duration": _number(0),
     "action.subgoal_steps": _integer(1),
     "action.subgoal_radius": _number(0),
+    "action.duration_cap": _number(0),
     "network.channels": _list_of(_integer(1)),
     "network.hidden": _integer(1),
     "network.goal_hidden": _integer(1),

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from afst_rl.training.dqn import DQNConfig, build_qnet, train_dqn
 from afst_rl.training.ppo import PPOConfig, build_networks, train_ppo
-from afst_rl.training.run import TrainConfig
+from afst_rl.training.run import TrainConfig, prepare_resume
 
 CONFIGS: dict[str, type[TrainConfig]] = {"ppo": PPOConfig, "dqn": DQNConfig}
 
@@ -34,7 +34,14 @@ def build_policy(cfg: TrainConfig):
 
 
 def train(cfg: TrainConfig) -> dict:
-    """Run the trainer of ``cfg``'s algorithm; returns the final counters and metrics."""
+    """Run the trainer of ``cfg``'s algorithm; returns the final counters and metrics.
+
+    With ``cfg.resume``, the checkpoint is checked first: one that does not read, or that was
+    trained with another method, architecture or action pipeline, is a CheckpointError before
+    anything is written; the scalar logs are rewound to its step.
+    """
+    if cfg.resume:
+        prepare_resume(cfg)
     if isinstance(cfg, DQNConfig):
         return train_dqn(cfg)
     if isinstance(cfg, PPOConfig):

@@ -1,0 +1,45 @@
+"""Tiny training runs for tests (a second each): 8 robots, 64 decisions per epoch, tiny nets."""
+
+from __future__ import annotations
+
+from afst_rl.modules import NetworkSpec
+from afst_rl.training.ppo import PPOConfig
+
+TINY_NET = NetworkSpec(channels=(4, 4), hidden=16, goal_hidden=8)
+# the same run on the command line
+TINY_ARGS = [
+    "num_envs=8",
+    "frames_per_batch=64",
+    "policy_iters=1",
+    "value_iters=1",
+    "minibatch_size=32",
+    "eval_every=1000",
+    "eval_episodes=4",
+    "checkpoint_every=1",
+    "progress=false",
+    "threads=1",
+    "network.channels=[4,4]",
+    "network.hidden=16",
+    "network.goal_hidden=8",
+]
+
+
+def tiny_config(run_dir, **overrides) -> PPOConfig:
+    """A PPOConfig that trains 2 epochs (128 decisions) in about a second."""
+    kw = dict(
+        run_dir=str(run_dir),
+        num_envs=8,
+        frames_per_batch=64,
+        total_frames=128,
+        policy_iters=1,
+        value_iters=1,
+        minibatch_size=32,
+        eval_every=1000,
+        eval_episodes=4,
+        checkpoint_every=1,
+        progress=False,
+        threads=1,
+        network=TINY_NET,
+    )
+    kw.update(overrides)
+    return PPOConfig(**kw)
