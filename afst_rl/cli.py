@@ -145,3 +145,30 @@ def export() -> None:
     from afst_rl.deploy.export import main
 
     sys.exit(main())
+
+
+def scenarios(argv: list[str] | None = None) -> None:
+    """afst-scenarios: shortest collision-free paths of the paper's scenarios against its
+    Table F, blocked straight lines, and a preview figure of a few episodes per scenario."""
+    from afst_rl.world import PAPER_SCENARIOS, make_scenario
+    from afst_rl.world.survey import format_table, preview, survey
+
+    p = argparse.ArgumentParser(prog="afst-scenarios", description=scenarios.__doc__)
+    p.add_argument(
+        "--scenarios", nargs="+", default=list(PAPER_SCENARIOS), choices=PAPER_SCENARIOS
+    )
+    p.add_argument("--seed", type=int, default=100000, help="episode seed (test set: 100000)")
+    p.add_argument("--episodes", type=int, default=500, help="first N episodes of the seed")
+    p.add_argument("--preview", type=int, default=4, help="episodes per scenario in the figure")
+    p.add_argument("--out", default="outputs/scenarios.png", help="preview PNG")
+    a = p.parse_args(argv)
+    if a.episodes < 1 or a.preview < 0:
+        p.error("--episodes must be >= 1 and --preview >= 0")
+    built = [make_scenario(name) for name in a.scenarios]
+    print(
+        f"afst-scenarios: seed {a.seed}, episodes 0-{a.episodes - 1}; shortest collision-free "
+        f"path, 8-connected on the grid inflated by the robot radius {built[0].robot_radius} m"
+    )
+    print(format_table([survey(s, a.seed, a.episodes) for s in built]))
+    if a.preview:
+        print(preview(built, a.seed, a.preview, a.out))

@@ -1,4 +1,5 @@
-"""Scenarios: registry, seeded determinism, valid (clear, reachable) starts/goals, from_map."""
+"""Scenarios: registry, seeded determinism, valid (clear, reachable) starts/goals, the paper's
+geometry (shortest paths, blocked straight lines), shortest-path kernels, afst-scenarios, from_map."""
 
 from __future__ import annotations
 
@@ -6,8 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 import afst_rl
+from afst_rl import cli
+from afst_rl.sim import ClearanceField, beam_angles, cast_rays
 from afst_rl.world import (
     PAPER_SCENARIOS,
     SCENARIOS,
@@ -17,9 +21,13 @@ from afst_rl.world import (
     Scenario,
     make_scenario,
 )
+from afst_rl.world.paths import path_length, segment_blocked, shortest_path
+from afst_rl.world.scenarios import RESOLUTION, WALL
+from afst_rl.world.survey import survey, target_range
 
 MAPS = Path(afst_rl.__file__).parent / "assets" / "maps"
 RADIUS = 0.17
+TEST_SEED = 100000
 
 
 @pytest.fixture(scope="module")
@@ -134,18 +142,175 @@ def test_components_match_flood_fill(name):
     np.testing.assert_array_equal(reached, labels == labels[a])
 
 
-def test_spiral_straight_line_blocked():
-    """The goal sits inside the spiral: the straight segment start -> goal hits a wall."""
+# ---------------------------------------------------------------------------------- geometry
+
+
+@pytest.fixture(scope="module")
+def test_set_survey() -> dict:
+    """Shortest-path statistics of the first 100 test episodes (seed 100000) per scenario."""
+    return {name: survey(make_scenario(name), TEST_SEED, 100) for name in PAPER_SCENARIOS}
+
+
+@pytest.mark.parametrize("name", PAPER_SCENARIOS)
+def test_mean_shortest_path_in_paper_range(name, test_set_survey):
+    """The mean shortest collision-free path of the test episodes lies in [0.75, 1.0] x
+    min(AFST, GO-DWA) of the paper's Table F (100 episodes here; 500 in the slow test)."""
+    stats = test_set_survey[name]
+    lo, hi = target_range(name)
+    assert lo <= stats.mean <= hi, f"{name}: mean {stats.mean:.2f} m not in [{lo:.2f}, {hi:.2f}]"
+    assert stats.min > 0 and stats.max < 3 * hi
+
+
+@pytest.mark.slow
+def test_mean_shortest_path_in_paper_range_500():
+    for name in PAPER_SCENARIOS:
+        stats = survey(make_scenario(name), TEST_SEED, 500)
+        assert stats.in_range, f"{name}: mean {stats.mean:.2f} m over 500 episodes"
+
+
+@pytest.mark.parametrize("name", ["spiral", "zigzag"])
+def test_straight_line_crosses_a_wall(name):
+    """In every spiral and zigzag episode the straight segment start -> goal crosses a fixed
+    wall (not only a random obstacle); start and goal stay within 0.2 m of their fixed spots."""
+    scenario = make_scenario(name)
+    walls = scenario.fixed_occupancy
+    start_centre = np.array(scenario.start_region).reshape(2, 2).mean(axis=1)
+    goal_centre = np.array(scenario.goal_region).reshape(2, 2).mean(axis=1)
+    for seed in (TEST_SEED, 10000, 0):
+        for ep in scenario.episodes(seed, 100):
+            assert segment_blocked(walls, ep.grid_map, ep.start, ep.goal), (seed, ep.index)
+            assert np.all(np.abs(ep.start[:2] - start_centre) <= 0.2 + 1e-9)
+            assert np.all(np.abs(ep.goal - goal_centre) <= 0.2 + 1e-9)
+
+
+def test_spiral_is_a_spiral():
+    """The way in winds around the goal: the shortest path sweeps more than 3/4 of a turn around
+    the spiral's centre, and the wall itself makes 1.5 turns (six quarter-turn arms)."""
     scenario = make_scenario("spiral")
-    for ep in scenario.episodes(0, 50):
-        grid = ep.grid_map
-        s = np.linspace(0.0, 1.0, 400)[:, None]
-        pts = ep.start[:2] + s * (ep.goal - ep.start[:2])
-        rc = np.floor(grid.world_to_pixel(pts) + 0.5).astype(int)
-        assert grid.occupancy[rc[:, 0], rc[:, 1]].any()
-        assert grid.reachable(ep.start[:2], ep.goal, RADIUS)  # ... yet the goal can be reached
-        assert np.all(np.abs(ep.goal - 3.0) <= 0.2 + 1e-9)
-        assert abs(ep.start[0] - 5.5) <= 0.2 + 1e-9 and abs(ep.start[1] - 3.0) <= 0.2 + 1e-9
+    assert len(scenario.walls) == 6
+    for ep in scenario.episodes(TEST_SEED, 10):
+        path = shortest_path(ep.grid_map, ep.start, ep.goal, RADIUS)
+        rel = path[:-5] - ep.goal  # the last cells circle the goal itself
+        angle = np.unwrap(np.arctan2(rel[:, 1], rel[:, 0]))
+        assert abs(angle[-1] - angle[0]) > 1.5 * np.pi
+
+
+def test_sparse_fixed_rectangle_between_start_and_goal():
+    scenario = make_scenario("sparse")
+    ((x0, y0, x1, y1),) = scenario.boxes
+    assert (x1 - x0, y1 - y0) == (1.5, 3.5) and (x0 + x1, y0 + y1) == (10.0, 10.0)
+    sides = []
+    for ep in scenario.episodes(TEST_SEED, 200):
+        occ = ep.grid_map.occupancy
+        r0, c0 = np.rint(ep.grid_map.world_to_pixel(np.array([x0, y1]))).astype(int) + 1
+        r1, c1 = np.rint(ep.grid_map.world_to_pixel(np.array([x1, y0]))).astype(int)
+        assert occ[r0:r1, c0:c1].all()  # the rectangle is in every layout
+        assert (ep.start[0] < x0 and ep.goal[0] > x1) or (ep.start[0] > x1 and ep.goal[0] < x0)
+        sides.append(ep.start[0] < x0)
+    assert 0.3 < np.mean(sides) < 0.7  # both directions
+
+
+def test_dense_tasks_are_short():
+    scenario = make_scenario("dense")
+    for ep in scenario.episodes(TEST_SEED, 200):
+        assert 2.5 - 1e-9 <= np.hypot(*(ep.goal - ep.start[:2])) <= 4.5 + 1e-9
+
+
+def test_walls_are_thick():
+    """Generated walls are WALL = 0.25 m (two local-map cells) thick, so a wall seen end-on from
+    2.7 m is still hit by at least two of the 90 laser beams (2 deg apart: 9.4 cm at 2.7 m);
+    the old 0.1 m walls fell between beams."""
+    assert WALL >= 0.25
+    for name in ("spiral", "zigzag", "hybrid"):
+        scenario = make_scenario(name)
+        grid = GridMap(scenario.fixed_occupancy, RESOLUTION)
+        for x0, y0, x1, y1 in scenario.walls:
+            r, c = np.rint(grid.world_to_pixel(np.array([(x0 + x1) / 2, (y0 + y1) / 2])))
+            r, c = int(r), int(c)
+            across = grid.occupancy[r, :] if x0 == x1 else grid.occupancy[:, c]
+            run = across[c - 10 : c + 11] if x0 == x1 else across[r - 10 : r + 11]
+            assert run.sum() * RESOLUTION >= WALL - 1e-9
+    hybrid = make_scenario("hybrid")
+    grid = GridMap(hybrid.fixed_occupancy, RESOLUTION)
+    x, _, _, top = hybrid.walls[0]  # a wall rising from the floor; its end at top + WALL / 2
+    field = ClearanceField(torch.from_numpy(grid.clearance)[None, None], RESOLUTION, (0.0, 0.0))
+    pose = torch.tensor([[x, top + WALL / 2 + 2.7, -np.pi / 2]])  # facing the end of the wall
+    ranges = cast_rays(field, pose, beam_angles(90), 3.0)[0]
+    assert ((ranges - 2.7).abs() < 0.1).sum() >= 2
+
+
+# ---------------------------------------------------------------------------------- paths
+
+
+def test_shortest_path_closed_forms():
+    """On an open grid the 8-connected shortest path is the octile distance; behind a wall with
+    one gap it is the two straight legs through the gap."""
+    occ = np.zeros((40, 40), np.uint8)
+    grid = GridMap(occ, 0.1)
+    a, b = grid.pixel_to_world(np.array([35.0, 5.0])), grid.pixel_to_world(np.array([5.0, 25.0]))
+    path = shortest_path(grid, a, b, radius=0.0)
+    dr, dc = 30, 20
+    octile = (max(dr, dc) - min(dr, dc) + np.sqrt(2) * min(dr, dc)) * 0.1
+    assert path_length(path) == pytest.approx(octile)
+    np.testing.assert_allclose(path[0], a)
+    np.testing.assert_allclose(path[-1], b)
+    wall = occ.copy()
+    wall[20, :] = 1
+    wall[20, 30] = 0  # one gap, at column 30
+    grid = GridMap(wall, 0.1)
+    a, b = grid.pixel_to_world(np.array([30.0, 30.0])), grid.pixel_to_world(np.array([10.0, 30.0]))
+    assert path_length(shortest_path(grid, a, b, radius=0.0)) == pytest.approx(2.0)
+    wall[20, 30] = 1  # closed
+    assert shortest_path(GridMap(wall, 0.1), a, b, radius=0.0) is None
+    assert path_length(None) == float("inf")
+
+
+def test_shortest_path_keeps_the_robot_radius():
+    occ = np.zeros((60, 60), np.uint8)
+    occ[30, 10:50] = 1  # a wall with free ends
+    grid = GridMap(occ, 0.05)
+    a, b = grid.pixel_to_world(np.array([45.0, 30.0])), grid.pixel_to_world(np.array([15.0, 30.0]))
+    path = shortest_path(grid, a, b, RADIUS)
+    assert (grid.clearance_at(path) >= RADIUS - 1e-6).all()
+    assert path_length(path) > path_length(shortest_path(grid, a, b, 0.0))
+
+
+def test_segment_blocked():
+    occ = np.zeros((40, 40), np.uint8)
+    occ[:, 20] = 1
+    grid = GridMap(occ, 0.1)
+    assert segment_blocked(occ, grid, [0.5, 2.0], [3.5, 2.0])
+    assert not segment_blocked(occ, grid, [0.5, 0.5], [1.5, 3.5])
+
+
+def test_afst_scenarios_cli(tmp_path, capsys):
+    out = tmp_path / "preview.png"
+    cli.scenarios(
+        [
+            "--scenarios",
+            "spiral",
+            "zigzag",
+            "--episodes",
+            "3",
+            "--preview",
+            "2",
+            "--out",
+            str(out),
+            "--seed",
+            "7",
+        ]
+    )
+    text = capsys.readouterr().out
+    assert "seed 7, episodes 0-2" in text
+    rows = [
+        line
+        for line in text.splitlines()
+        if line.startswith("| spiral") or line.startswith("| zigzag")
+    ]
+    assert len(rows) == 2 and all("| 3 |" in r and "| 1.000 | 1.000 |" in r for r in rows)
+    assert out.is_file() and out.stat().st_size > 10_000
+    with pytest.raises(SystemExit):
+        cli.scenarios(["--episodes", "0"])
 
 
 # ---------------------------------------------------------------------------------- from_map

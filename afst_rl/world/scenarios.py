@@ -4,13 +4,45 @@ A scenario turns ``(seed, index)`` into one :class:`Episode` (map, start pose, g
 evaluation set of the first 500 episodes is the same on every run and every batch size.
 Starts and goals are collision-free and reachable: both lie in one connected component of the
 free space inflated by the robot radius plus a margin.
+
+Geometry (paper Sec. V-B and its appendix Table F). Each scenario is sized so that the mean
+shortest collision-free path over the 500 test episodes (seed 100000; 8-connected, on the grid
+inflated by the 0.17 m robot radius) lies in [0.75, 1.0] x min(AFST, GO-DWA) of Table F:
+``afst-scenarios`` prints these figures and draws a preview.
+
+- sparse (the training scenario): 10 x 10 m room, a fixed 1.5 x 3.5 m rectangle in the middle
+  (the paper's commented-out footnote: "the position of the large rectangle in the middle is
+  fixed ... making sure that there are obstacles between the starting and the target position")
+  and 5 random obstacles of 0.5-2 m; start and goal on opposite sides of the rectangle.
+- dense: 10 x 10 m, 32 random obstacles of 0.2-0.5 m, start and goal anywhere 2.5-4.5 m apart
+  (the paper's dense tasks are short: ~4.4 m).
+- spiral: 6 x 6 m, a square spiral wall of 1.5 turns with 0.75 m corridors (0.625 m gaps to the
+  room's border on two sides), goal at its centre, start fixed (+-0.2 m) outside it below; the
+  straight line always crosses the spiral.
+- zigzag: 6 x 6 m switchback of two staggered walls (three 1.67 m wide legs), start and goal
+  fixed (+-0.2 m) at the two ends; the straight line always crosses a wall.
+- hybrid: 10 x 10 m, three staggered walls (a zigzag of four legs) and 32 small obstacles, start
+  and goal at least 3 m apart on the two sides of the middle wall.
+
+Walls, room borders included, are ``WALL`` = 0.25 m thick: two cells of the 0.125 m local map
+and five of the 0.05 m scenario grid. The earlier 0.1 m walls were thinner than one local-map
+cell, and a wall seen end-on could fall between the laser's beams (2 deg apart: 10 cm at 3 m),
+where a probe policy kept clipping wall ends; a 0.25 m end is hit by two or more beams out to
+the laser's range. Thicker walls, like the authors' 0.5 m corridor walls, would not leave 0.75 m
+corridors (0.41 m to spare around the 0.34 m robot) in a 6 x 6 m spiral of 1.5 turns.
+
+Cost: a layout (draw, distance field, components) is drawn once and shared by
+``episodes_per_layout`` consecutive episodes; the per-layout start/goal candidate cells are kept
+with it, so sampling one episode is a few array look-ups.
 """
 
 from __future__ import annotations
 
+import math
 import zlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -18,9 +50,13 @@ import numpy as np
 from afst_rl.world.grid_map import GridMap, MapError
 
 RESOLUTION = 0.05  # [m/px] of the generated scenario maps
-WALL = 0.1  # [m] thickness of generated walls
+WALL = 0.25  # [m] thickness of generated walls, room borders included (see the module docstring)
 MAX_LAYOUT_TRIES = 50  # bounded retries when random obstacles disconnect start and goal
-LAYOUT_CACHE = 512  # recently drawn layouts kept per scenario instance
+MAX_START_TRIES = 20  # starts tried on one layout before drawing a replacement layout
+LAYOUT_CACHE = 64  # recently drawn layouts kept per scenario instance
+
+Region = tuple[float, float, float, float]  # (x0, x1, y0, y1) [m]
+Segment = tuple[float, float, float, float]  # (x0, y0, x1, y1) [m]
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +81,69 @@ def _rng(name: str, *parts: int) -> np.random.Generator:
     return np.random.default_rng(
         np.random.SeedSequence([zlib.crc32(name.encode()), *(int(p) for p in parts)])
     )
+
+
+class _Layout:
+    """A map with the cells that start/goal sampling draws from, computed once per map.
+
+    Args:
+        grid: the map. clearance: required clearance of starts and goals [m].
+    """
+
+    def __init__(self, grid: GridMap, clearance: float) -> None:
+        self.grid = grid
+        self.labels = grid.components(clearance).ravel()  # [H*W], 0 = too close to obstacles
+        self._cells: dict[Region | None, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def cells(self, region: Region | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Flat indices of the valid cells in ``region`` (all if None), in increasing order, with
+        their world x and y [m]."""
+        if region not in self._cells:
+            grid = self.grid
+            h, w = grid.shape
+            xs, ys = _cell_centres(grid)
+            valid = self.labels.reshape(h, w) > 0
+            if region is not None:
+                x0, x1, y0, y1 = region
+                valid = valid & ((ys >= y0) & (ys <= y1))[:, None] & ((xs >= x0) & (xs <= x1))
+            flat = np.flatnonzero(valid)
+            self._cells[region] = (flat, xs[flat % w], ys[flat // w])
+        return self._cells[region]
+
+    def sample_pair(
+        self,
+        rng: np.random.Generator,
+        start_region: Region | None,
+        goal_region: Region | None,
+        goal_distance: tuple[float, float] = (0.0, math.inf),
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """(start_xy, goal_xy) in one component, ``goal_distance`` = (min, max) apart [m], or None
+        when ``MAX_START_TRIES`` starts found no goal."""
+        starts, sx, sy = self.cells(start_region)
+        goals, gx, gy = self.cells(goal_region)
+        if starts.size == 0 or goals.size == 0:
+            return None
+        goal_labels = self.labels[goals]
+        lo, hi = goal_distance
+        for _ in range(MAX_START_TRIES):
+            i = int(rng.integers(starts.size))
+            ok = goal_labels == self.labels[starts[i]]
+            if lo > 0 or hi < math.inf:
+                d2 = (gx - sx[i]) ** 2 + (gy - sy[i]) ** 2
+                ok &= (d2 >= lo * lo) & (d2 <= hi * hi)
+            candidates = np.flatnonzero(ok)
+            if candidates.size:
+                j = int(candidates[rng.integers(candidates.size)])
+                return np.array([sx[i], sy[i]]), np.array([gx[j], gy[j]])
+        return None
+
+
+def _cell_centres(grid: GridMap) -> tuple[np.ndarray, np.ndarray]:
+    """World x of each column and y of each row of cell centres [m]: ([W], [H])."""
+    h, w = grid.shape
+    xs = grid.origin[0] + (np.arange(w) + 0.5) * grid.resolution
+    ys = grid.origin[1] + (h - 0.5 - np.arange(h)) * grid.resolution
+    return xs, ys
 
 
 class Scenario(ABC):
@@ -76,26 +175,31 @@ class Scenario(ABC):
     def episodes(self, seed: int, count: int, first: int = 0) -> list[Episode]:
         return [self.episode(seed, i) for i in range(first, first + count)]
 
-    # shared helpers --------------------------------------------------------------------------
     @property
     def _clear(self) -> float:
         return self.robot_radius + self.margin
 
 
 class _DrawnScenario(Scenario):
-    """A scenario whose maps are drawn in a square room of ``size`` metres with border walls.
+    """A square room of ``size`` metres with border walls, fixed walls and boxes, and random
+    obstacles; subclasses set the geometry as class attributes.
 
     Args:
         episodes_per_layout: consecutive episodes that share one obstacle layout (each with its
-            own start, goal and heading). Drawing a layout costs ~1.5 ms, sampling a start/goal
-            pair ~0.2 ms. Defaults to 4.
+            own start, goal and heading). Drawing a layout costs ~0.5 ms, sampling a start/goal
+            pair ~0.02 ms. Defaults to 4.
     """
 
     size = 10.0  # [m]
-    start_region: tuple[float, float, float, float] | None = None  # x0, x1, y0, y1 [m]
-    goal_region: tuple[float, float, float, float] | None = None
-    random_side = False  # rotate the start/goal regions by k * 90 deg per episode
-    min_goal_distance = 3.0  # [m] for free start/goal sampling
+    walls: tuple[Segment, ...] = ()  # fixed axis-aligned wall centrelines, WALL thick
+    boxes: tuple[Segment, ...] = ()  # fixed filled rectangles (x0, y0, x1, y1) [m]
+    obstacles = 0  # random obstacles per layout
+    obstacle_size = (0.15, 0.25)  # [m] range of their sides (rectangles) or diameters (discs)
+    obstacle_area: Region = (0.3, 9.7, 0.3, 9.7)  # where their centres lie
+    start_region: Region | None = None  # None: anywhere
+    goal_region: Region | None = None
+    swap_ends = False  # start and goal regions swap in a random half of the episodes
+    goal_distance = (0.0, math.inf)  # [m] (min, max) straight-line start-goal distance
 
     def __init__(
         self, robot_radius: float = 0.17, margin: float = 0.05, episodes_per_layout: int = 4
@@ -106,83 +210,78 @@ class _DrawnScenario(Scenario):
                 f"episodes_per_layout must be a positive integer, got {episodes_per_layout!r}"
             )
         self.episodes_per_layout = episodes_per_layout
-        self._layouts: dict[tuple[int, int, int], GridMap] = {}
+        self._layouts: dict[tuple[int, int, int], _Layout] = {}
 
     @property
     def map_shape(self) -> tuple[int, int]:
         n = int(round(self.size / RESOLUTION))
         return n, n
 
-    def _blank(self) -> np.ndarray:
-        h, w = self.map_shape
-        img = np.zeros((h, w), np.uint8)
-        t = int(round(WALL / RESOLUTION))
-        img[:t, :] = img[-t:, :] = img[:, :t] = img[:, -t:] = 1
-        return img
-
+    # drawing ---------------------------------------------------------------------------------
     def _px(self, x: float, y: float) -> tuple[int, int]:
-        """World (x, y) [m] -> OpenCV point (col, row)."""
+        """World (x, y) [m] -> OpenCV point (col, row), the nearest cell corner (halves round
+        up, so every wall is exactly round(WALL / RESOLUTION) cells thick)."""
         h, _ = self.map_shape
-        return int(round(x / RESOLUTION)), int(round(h - y / RESOLUTION))
-
-    def _wall(self, img: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> None:
-        """Axis-aligned wall from (x0, y0) to (x1, y1) of thickness WALL [m]."""
-        h = WALL / 2
-        self._box(img, min(x0, x1) - h, min(y0, y1) - h, max(x0, x1) + h, max(y0, y1) + h)
+        return math.floor(x / RESOLUTION + 0.5), math.floor(h - y / RESOLUTION + 0.5)
 
     def _box(self, img: np.ndarray, x0: float, y0: float, x1: float, y1: float) -> None:
         c0, r0 = self._px(x0, y1)
         c1, r1 = self._px(x1, y0)
         cv2.rectangle(img, (c0, r0), (c1 - 1, r1 - 1), 1, thickness=-1)
 
-    def _random_obstacles(self, img, rng, count, size_range, area) -> None:
-        """Draw ``count`` rotated rectangles or discs with sides in ``size_range`` [m] whose
-        centres lie in ``area`` = (x0, x1, y0, y1) [m]."""
-        for _ in range(count):
-            cx = rng.uniform(area[0], area[1])
-            cy = rng.uniform(area[2], area[3])
-            a, b = rng.uniform(*size_range, size=2)
+    @cached_property
+    def fixed_occupancy(self) -> np.ndarray:
+        """uint8 [H, W] of the border, the fixed walls and the fixed boxes (read-only)."""
+        img = np.zeros(self.map_shape, np.uint8)
+        t = int(round(WALL / RESOLUTION))
+        img[:t, :] = img[-t:, :] = img[:, :t] = img[:, -t:] = 1
+        h = WALL / 2
+        for x0, y0, x1, y1 in self.walls:
+            self._box(img, min(x0, x1) - h, min(y0, y1) - h, max(x0, x1) + h, max(y0, y1) + h)
+        for box in self.boxes:
+            self._box(img, *box)
+        img.flags.writeable = False
+        return img
+
+    def _random_obstacles(self, img: np.ndarray, rng: np.random.Generator) -> None:
+        """Draw ``obstacles`` rotated rectangles (70 %) or discs with sides in ``obstacle_size``
+        [m] whose centres lie in ``obstacle_area``."""
+        x0, x1, y0, y1 = self.obstacle_area
+        h = self.map_shape[0]
+        for _ in range(self.obstacles):
+            cx, cy = rng.uniform(x0, x1), rng.uniform(y0, y1)
+            a, b = rng.uniform(*self.obstacle_size, size=2)
             if rng.random() < 0.3:
                 col, row = self._px(cx, cy)
                 cv2.circle(img, (col, row), max(1, int(round(a / 2 / RESOLUTION))), 1, thickness=-1)
             else:
                 angle = float(rng.uniform(0, 180))
-                box = cv2.boxPoints(
-                    (
-                        (cx / RESOLUTION, self.map_shape[0] - cy / RESOLUTION),
-                        (a / RESOLUTION, b / RESOLUTION),
-                        angle,
-                    )
-                )
+                centre = (cx / RESOLUTION, h - cy / RESOLUTION)
+                box = cv2.boxPoints((centre, (a / RESOLUTION, b / RESOLUTION), angle))
                 cv2.fillPoly(img, [np.round(box).astype(np.int32)], 1)
 
-    @abstractmethod
     def _draw(self, rng: np.random.Generator) -> np.ndarray:
-        """uint8 occupancy image for one episode."""
+        """uint8 occupancy image of one layout."""
+        img = self.fixed_occupancy.copy()
+        self._random_obstacles(img, rng)
+        return img
 
-    def _regions(self, rng: np.random.Generator):
-        if self.start_region is None:
-            return None, None
-        if not self.random_side:
-            return self.start_region, self.goal_region
-        k = int(rng.integers(4))
-        return _rotate_region(self.start_region, k, self.size), _rotate_region(
-            self.goal_region, k, self.size
-        )
+    # episodes --------------------------------------------------------------------------------
+    def _layout(self, seed: int, layout_index: int, attempt: int) -> _Layout:
+        key = (int(seed), int(layout_index), int(attempt))
+        layout = self._layouts.get(key)
+        if layout is None:
+            rng = _rng(self.name + "/layout", *key)
+            layout = _Layout(GridMap(self._draw(rng), RESOLUTION, name=self.name), self._clear)
+            if len(self._layouts) >= LAYOUT_CACHE:
+                self._layouts.pop(next(iter(self._layouts)))
+            self._layouts[key] = layout
+        return layout
 
     def layout(self, seed: int, layout_index: int, attempt: int = 0) -> GridMap:
         """The ``layout_index``-th map of the stream fixed by ``seed`` (recent ones cached);
         ``attempt`` > 0 draws a replacement for a layout without a valid start/goal pair."""
-        key = (int(seed), int(layout_index), int(attempt))
-        grid = self._layouts.get(key)
-        if grid is None:
-            rng = _rng(self.name + "/layout", *key)
-            grid = GridMap(self._draw(rng), RESOLUTION, name=self.name)
-            grid.components(self._clear)  # warm the cached fields
-            if len(self._layouts) >= LAYOUT_CACHE:
-                self._layouts.pop(next(iter(self._layouts)))
-            self._layouts[key] = grid
-        return grid
+        return self._layout(seed, layout_index, attempt).grid
 
     def episode(self, seed: int, index: int) -> Episode:
         """Episode ``index`` uses layout ``index // episodes_per_layout`` (a new layout is drawn
@@ -190,158 +289,106 @@ class _DrawnScenario(Scenario):
         rng = _rng(self.name, seed, index)
         base = int(index) // self.episodes_per_layout
         for attempt in range(MAX_LAYOUT_TRIES):
-            grid = self.layout(seed, base, attempt)
-            start_region, goal_region = self._regions(rng)
-            pair = _sample_pair(
-                grid, rng, self._clear, start_region, goal_region, self.min_goal_distance
-            )
+            layout = self._layout(seed, base, attempt)
+            regions = (self.start_region, self.goal_region)
+            if self.swap_ends and rng.random() < 0.5:
+                regions = regions[::-1]
+            pair = layout.sample_pair(rng, *regions, self.goal_distance)
             if pair is not None:
                 start_xy, goal = pair
                 start = np.array([start_xy[0], start_xy[1], rng.uniform(-np.pi, np.pi)])
-                return Episode(grid, start, goal, index)
+                return Episode(layout.grid, start, goal, index)
         raise RuntimeError(
             f"{self.name}: no reachable start/goal after {MAX_LAYOUT_TRIES} layouts (seed {seed}, index {index})"
         )
 
 
-def _rotate_region(region, k: int, size: float):
-    """Rotate an (x0, x1, y0, y1) box by k * 90 degrees about the room centre."""
-    x0, x1, y0, y1 = region
-    corners = np.array([[x0, y0], [x1, y1]]) - size / 2
-    rot = np.array([[0.0, -1.0], [1.0, 0.0]])
-    for _ in range(k):
-        corners = corners @ rot.T
-    corners += size / 2
-    return (*sorted(corners[:, 0]), *sorted(corners[:, 1]))
-
-
-def _cell_centres(grid: GridMap) -> tuple[np.ndarray, np.ndarray]:
-    """World x of each column and y of each row of cell centres [m]: ([W], [H])."""
-    h, w = grid.shape
-    xs = grid.origin[0] + (np.arange(w) + 0.5) * grid.resolution
-    ys = grid.origin[1] + (h - 0.5 - np.arange(h)) * grid.resolution
-    return xs, ys
-
-
-def _region_mask(grid: GridMap, region) -> np.ndarray:
-    if region is None:
-        return np.ones(grid.shape, bool)
-    xs, ys = _cell_centres(grid)
-    x0, x1, y0, y1 = region
-    return ((ys >= y0) & (ys <= y1))[:, None] & ((xs >= x0) & (xs <= x1))[None, :]
-
-
-def _sample_pair(grid, rng, clearance, start_region, goal_region, min_distance):
-    """Sample (start_xy, goal_xy) in one inflated free component, or None if impossible."""
-    labels = grid.components(clearance)
-    start_cells = np.flatnonzero((labels > 0) & _region_mask(grid, start_region))
-    if start_cells.size == 0:
-        return None
-    goal_ok = (labels > 0) & _region_mask(grid, goal_region)
-    for _ in range(20):
-        s = int(rng.choice(start_cells))
-        same = goal_ok & (labels == labels.flat[s])
-        s_xy = grid.pixel_to_world(np.array(np.unravel_index(s, grid.shape), float))
-        if goal_region is None:
-            xs, ys = _cell_centres(grid)
-            same &= np.hypot(xs[None, :] - s_xy[0], ys[:, None] - s_xy[1]) >= min_distance
-        goal_cells = np.flatnonzero(same)
-        if goal_cells.size:
-            g = int(rng.choice(goal_cells))
-            g_xy = grid.pixel_to_world(np.array(np.unravel_index(g, grid.shape), float))
-            return s_xy, g_xy
-    return None
+def _square_spiral(centre: tuple[float, float], pitch: float, first: int, last: int):
+    """Centrelines of a square spiral wall [m]: vertex k of the spiral through the centre is
+    reached by arms of 1, 1, 2, 2, 3, 3, ... pitches heading east, north, west, south, ...;
+    the wall runs from vertex ``first`` to vertex ``last``, so consecutive parallel arms are
+    one ``pitch`` apart and every four arms make one turn."""
+    heading = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+    x, y = 0, 0
+    vertices = [(0, 0)]
+    for k in range(last):
+        dx, dy = heading[k % 4]
+        length = k // 2 + 1
+        x, y = x + dx * length, y + dy * length
+        vertices.append((x, y))
+    cx, cy = centre
+    pts = [(cx + pitch * vx, cy + pitch * vy) for vx, vy in vertices[first : last + 1]]
+    return tuple((*a, *b) for a, b in zip(pts[:-1], pts[1:], strict=True))
 
 
 class Sparse(_DrawnScenario):
-    """10 x 10 m room with 6 obstacles of random size and place (the training scenario).
-
-    Start and goal are drawn from strips on opposite sides of the room (the side is random), so the
-    straight line between them usually crosses the obstacle field.
-    """
+    """10 x 10 m room: a fixed 1.5 x 3.5 m rectangle in the middle and 5 random obstacles of
+    0.5-2 m (the training scenario). Start and goal lie in strips on opposite sides of the
+    rectangle (which side is random), so the straight line between them is usually blocked by
+    it: the local-minimum traps the paper trains on."""
 
     name = "sparse"
     size = 10.0
-    start_region = (0.4, 1.6, 0.4, 9.6)
-    goal_region = (8.4, 9.6, 0.4, 9.6)
-    random_side = True
-    obstacles = 6
-    obstacle_size = (0.5, 2.0)  # [m]
-
-    def _draw(self, rng):
-        img = self._blank()
-        self._random_obstacles(img, rng, self.obstacles, self.obstacle_size, (1.5, 8.5, 1.0, 9.0))
-        return img
+    boxes = ((4.25, 3.25, 5.75, 6.75),)
+    obstacles = 5
+    obstacle_size = (0.5, 2.0)
+    obstacle_area = (0.5, 9.5, 0.5, 9.5)
+    start_region = (1.25, 2.75, 2.0, 8.0)
+    goal_region = (7.25, 8.75, 2.0, 8.0)
+    swap_ends = True
 
 
-class Dense(Sparse):
-    """10 x 10 m room with 32 small obstacles; start and goal on opposite sides."""
+class Dense(_DrawnScenario):
+    """10 x 10 m room with 32 small random obstacles; start anywhere and the goal 2.5-4.5 m
+    away (the paper's dense tasks are short)."""
 
     name = "dense"
+    size = 10.0
     obstacles = 32
     obstacle_size = (0.2, 0.5)
-
-    def _draw(self, rng):
-        img = self._blank()
-        self._random_obstacles(img, rng, self.obstacles, self.obstacle_size, (1.2, 8.8, 0.6, 9.4))
-        return img
+    obstacle_area = (0.5, 9.5, 0.5, 9.5)
+    goal_distance = (2.5, 4.5)
 
 
 class Spiral(_DrawnScenario):
-    """6 x 6 m: a fixed two-ring spiral wall and 5 small random obstacles. The goal is in the inner
-    ring, whose opening faces away from the start: the straight line is blocked (a local minimum).
-    Start and goal are fixed up to +-0.2 m."""
+    """6 x 6 m: a fixed square spiral wall of 1.5 turns (pitch 1 m, corridors 0.75 m) and 5
+    small random obstacles. The goal is at the spiral's centre, the start outside below it,
+    both fixed up to +-0.2 m: the straight line crosses the spiral (a local minimum), and the
+    way in winds about one turn around the goal."""
 
     name = "spiral"
     size = 6.0
-    start_region = (5.3, 5.7, 2.8, 3.2)
-    goal_region = (2.8, 3.2, 2.8, 3.2)
-
-    def _draw(self, rng):
-        img = self._blank()
-        for wall in [
-            (1.0, 1.0, 5.0, 1.0),
-            (1.0, 1.0, 1.0, 5.0),
-            (1.0, 5.0, 5.0, 5.0),  # outer ring, open east
-            (2.2, 2.0, 4.0, 2.0),
-            (4.0, 2.0, 4.0, 4.0),
-            (2.2, 4.0, 4.0, 4.0),  # inner ring, open west
-        ]:
-            self._wall(img, *wall)
-        self._random_obstacles(img, rng, 5, (0.15, 0.25), (0.3, 5.7, 0.3, 5.7))
-        return img
+    walls = _square_spiral((3.0, 2.75), 1.0, first=1, last=7)
+    obstacles = 5
+    obstacle_area = (0.3, 5.7, 0.3, 5.7)
+    start_region = (3.8, 4.2, 0.7, 1.1)
+    goal_region = (2.8, 3.2, 2.55, 2.95)
 
 
 class Zigzag(_DrawnScenario):
-    """6 x 6 m: three fixed staggered walls and 5 small random obstacles; start and goal fixed
-    (+-0.2 m) at the two ends of the zigzag corridor."""
+    """6 x 6 m switchback: two staggered walls make three 1.67 m wide legs; 5 small random
+    obstacles. Start and goal are fixed (+-0.2 m) at the two ends, bottom left and top right."""
 
     name = "zigzag"
     size = 6.0
-    start_region = (0.55, 0.95, 0.55, 0.95)
-    goal_region = (5.05, 5.45, 0.55, 0.95)
-
-    def _draw(self, rng):
-        img = self._blank()
-        for wall in [(1.5, 0.0, 1.5, 4.6), (3.0, 1.4, 3.0, 6.0), (4.5, 0.0, 4.5, 4.6)]:
-            self._wall(img, *wall)
-        self._random_obstacles(img, rng, 5, (0.15, 0.25), (0.3, 5.7, 0.3, 5.7))
-        return img
+    walls = ((2.042, 0.0, 2.042, 4.1), (3.958, 1.9, 3.958, 6.0))
+    obstacles = 5
+    obstacle_area = (0.3, 5.7, 0.3, 5.7)
+    start_region = (0.8, 1.2, 0.8, 1.2)
+    goal_region = (4.8, 5.2, 4.8, 5.2)
 
 
-class Hybrid(_DrawnScenario):
-    """10 x 10 m: zigzag-like staggered walls plus 32 small obstacles; random start and goal at
-    least 3 m apart."""
+class Hybrid(Dense):
+    """Dense plus zigzag walls: three staggered walls (a zigzag of four legs, 3.5 m gaps at their
+    ends) and the 32 small random obstacles of dense; start and goal at least 3 m apart, on the
+    two sides of the middle wall (which side is random)."""
 
     name = "hybrid"
-    size = 10.0
-
-    def _draw(self, rng):
-        img = self._blank()
-        for wall in [(2.5, 0.0, 2.5, 7.0), (5.0, 3.0, 5.0, 10.0), (7.5, 0.0, 7.5, 7.0)]:
-            self._wall(img, *wall)
-        self._random_obstacles(img, rng, 32, (0.2, 0.5), (0.5, 9.5, 0.5, 9.5))
-        return img
+    walls = ((2.5, 0.0, 2.5, 6.5), (5.0, 3.5, 5.0, 10.0), (7.5, 0.0, 7.5, 6.5))
+    start_region = (0.4, 4.8, 0.4, 9.6)
+    goal_region = (5.2, 9.6, 0.4, 9.6)
+    swap_ends = True
+    goal_distance = (3.0, math.inf)
 
 
 class FromMap(Scenario):
@@ -396,12 +443,16 @@ class FromMap(Scenario):
     def map_shape(self) -> tuple[int, int]:
         return self.grid_map.shape
 
+    @cached_property
+    def _layout(self) -> _Layout:
+        return _Layout(self.grid_map, self._clear)
+
     def episode(self, seed: int, index: int) -> Episode:
         if self.tasks is not None:
             t = self.tasks[index % len(self.tasks)]
             return Episode(self.grid_map, t[:3].copy(), t[3:5].copy(), index)
         rng = _rng(self.name, seed, index)
-        pair = _sample_pair(self.grid_map, rng, self._clear, None, None, self.min_goal_distance)
+        pair = self._layout.sample_pair(rng, None, None, (self.min_goal_distance, math.inf))
         if pair is None:
             raise MapError(
                 f"map '{self.grid_map.name}' has no two reachable free positions {self.min_goal_distance} m apart for a robot of radius {self.robot_radius} m"
