@@ -1,0 +1,129 @@
+"""Evidence table for "what makes the escape work": each row is a checkpoint evaluated one way.
+
+.venv/bin/python experiments/escape_table.py ROW [ROW ...] --episodes 200 --out results/escape/evidence.md
+
+A ROW is ``label=checkpoint[,sample][,cap=SECONDS]``: ``sample`` evaluates the sampled policy
+(seeded) instead of the mean, ``cap=8`` lets the env execute durations up to 8 s instead of the
+checkpoint's cap. Episodes come from the validation stream (seed 10000) unless --seed: tune
+here, report on the test stream (afst-eval, seed 100000). Columns: the checkpoint's training
+decisions, SR per scenario and on average, the median executed duration in trap and in open
+states, and the share of decisions at the duration cap.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from afst_rl.episodes import run_episodes
+from afst_rl.evaluation.durations import split_durations
+from afst_rl.evaluation.policies import load_learned
+from afst_rl.training.checkpoint import load_checkpoint
+from afst_rl.training.factory import make_env
+from afst_rl.world import make_scenario
+
+SCENARIOS = ("sparse", "dense", "spiral", "zigzag", "hybrid")
+
+
+def parse_row(text: str) -> dict:
+    """``label=path[,sample][,cap=S]`` -> dict(label, checkpoint, sample, cap)."""
+    if "=" not in text:
+        raise SystemExit(f"row {text!r}: expected label=checkpoint[,sample][,cap=SECONDS]")
+    label, rest = text.split("=", 1)
+    path, *options = rest.split(",")
+    row = {"label": label, "checkpoint": path, "sample": False, "cap": None}
+    for option in options:
+        if option == "sample":
+            row["sample"] = True
+        elif option.startswith("cap="):
+            row["cap"] = float(option[4:])
+        else:
+            raise SystemExit(f"row {text!r}: unknown option {option!r} (sample, cap=SECONDS)")
+    return row
+
+
+def evaluate_row(row: dict, episodes: int, seed: int, scenarios=SCENARIOS) -> dict:
+    loaded = load_learned(row["checkpoint"])
+    action = loaded.action
+    if row["cap"] is not None:
+        action = dataclasses.replace(action, duration_cap=row["cap"])
+    frames = load_checkpoint(row["checkpoint"]).get("counters", {}).get("frames")
+    result = {**row, "frames": frames, "sr": {}, "trap": [], "open": []}
+    for name in scenarios:
+        scenario = make_scenario(name)
+        env = make_env(
+            scenario, num_envs=min(episodes, 100), seed=seed, action=action, track_return=False
+        )
+        summary = run_episodes(
+            env,
+            loaded.policy,
+            episodes,
+            deterministic=not row["sample"],
+            record_paths=episodes,
+            sample_seed=seed,
+        )
+        result["sr"][name] = summary.success_rate
+        split = split_durations(
+            [scenario.episode(seed, r.index) for r in summary.records], summary.records
+        )
+        result["trap"].append(split["trap"])
+        result["open"].append(split["open"])
+        print(f"  {row['label']:<28} {name:>7}: SR {summary.success_rate:.3f}", flush=True)
+    trap, open_ = np.concatenate(result["trap"]), np.concatenate(result["open"])
+    every = np.concatenate([trap, open_])
+    cap = action.duration_cap
+    result.update(
+        median_trap=float(np.median(trap)) if len(trap) else float("nan"),
+        median_open=float(np.median(open_)) if len(open_) else float("nan"),
+        at_cap=float((every >= cap - 1e-4).mean()) if len(every) else float("nan"),
+    )
+    return result
+
+
+def markdown(results: list[dict], episodes: int, seed: int, scenarios=SCENARIOS) -> str:
+    head = "| run | policy | cap [s] | decisions | " + " | ".join(scenarios)
+    head += " | average | median d trap / open [s] | at cap |"
+    lines = [
+        f"Validation stream seed {seed}, first {episodes} episodes per scenario, Mode1.",
+        "",
+        head,
+        "|" + "---|" * (len(scenarios) + 7),
+    ]
+    for r in results:
+        srs = [r["sr"][s] for s in scenarios]
+        frames = f"{r['frames'] / 1e6:.2f} M" if r["frames"] else "?"
+        cap = r["cap"] if r["cap"] is not None else "ckpt"
+        lines.append(
+            f"| {r['label']} | {'sampled' if r['sample'] else 'mean'} | {cap} | {frames} | "
+            + " | ".join(f"{v:.3f}" for v in srs)
+            + f" | {np.mean(srs):.3f} | {r['median_trap']:.2f} / {r['median_open']:.2f} | "
+            f"{r['at_cap']:.1%} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("rows", nargs="+", help="label=checkpoint[,sample][,cap=SECONDS]")
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=10_000)
+    p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
+    p.add_argument("--out", default="results/escape/evidence.md")
+    a = p.parse_args()
+    rows = [parse_row(r) for r in a.rows]
+    results = [evaluate_row(r, a.episodes, a.seed, a.scenarios) for r in rows]
+    table = markdown(results, a.episodes, a.seed, a.scenarios)
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(table)
+    print(table)
+    print(out)
+
+
+if __name__ == "__main__":
+    main()
