@@ -8,12 +8,11 @@ import numpy as np
 import pytest
 import ray
 import torch
+from tiny_runs import tiny_config
 
 from afst_rl import keys
-from afst_rl.modules import NetworkSpec
 from afst_rl.training import ppo
 from afst_rl.training.collect import RayCollection
-from afst_rl.training.ppo import PPOConfig
 from afst_rl.training.train import train
 from afst_rl.world import make_scenario
 
@@ -56,22 +55,7 @@ def test_ray_collector_trains_afst_on_two_remote_collectors(tmp_path, monkeypatc
         return collector
 
     monkeypatch.setattr(ppo, "make_collector", spy)
-    cfg = PPOConfig(
-        run_dir=str(tmp_path / "run"),
-        collector="ray",
-        workers=2,
-        num_envs=4,
-        frames_per_batch=64,
-        total_frames=128,
-        policy_iters=1,
-        value_iters=1,
-        minibatch_size=32,
-        eval_every=1000,
-        checkpoint_every=1,
-        progress=False,
-        threads=1,
-        network=NetworkSpec(channels=(4, 4), hidden=16, goal_hidden=8),
-    )
+    cfg = tiny_config(tmp_path / "run", collector="ray", workers=2, num_envs=4)
     result = train(cfg)
     assert (result["epoch"], result["frames"]) == (2, 128)
 

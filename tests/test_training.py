@@ -12,6 +12,7 @@ import hydra
 import pytest
 import torch
 from tensordict import TensorDict
+from tiny_runs import tiny_config
 from torchrl.objectives.value import GAE
 
 from afst_rl import keys
@@ -44,7 +45,6 @@ from afst_rl.world import make_scenario
 
 METHODS = ("afst", "camdrl")
 ABLATIONS = ("none", "elu", "egae", "smdp", "tp")
-TINY_NET = NetworkSpec(channels=(4, 4), hidden=16, goal_hidden=8)
 
 
 def compose(*overrides: str, config: str = "train"):
@@ -61,27 +61,6 @@ def fake_obs(n: int = 2) -> TensorDict:
         },
         batch_size=[n],
     )
-
-
-def tiny_config(run_dir, **overrides) -> TrainConfig:
-    """A TrainConfig that trains for a second: 8 robots, 64 decisions per epoch, tiny nets."""
-    kw = dict(
-        run_dir=str(run_dir),
-        num_envs=8,
-        frames_per_batch=64,
-        total_frames=128,
-        policy_iters=1,
-        value_iters=1,
-        minibatch_size=32,
-        eval_every=1000,
-        eval_episodes=4,
-        checkpoint_every=1,
-        progress=False,
-        threads=1,
-        network=TINY_NET,
-    )
-    kw.update(overrides)
-    return TrainConfig(**kw)
 
 
 # ------------------------------------------------------------------------------ Hydra configs

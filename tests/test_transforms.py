@@ -271,5 +271,5 @@ def test_wrong_action_dim_raises():
     env = tp_env(2)
     td = env.reset()
     td[keys.ACTION] = torch.zeros(2, 3)  # a 3-D action into the 2-D TP transform
-    with pytest.raises(ValueError, match="2-D policy action"):
+    with pytest.raises(ValueError, match=r"raw \(v_raw, ω_raw\) per robot, shape \(2, 2\)"):
         env.step(td)

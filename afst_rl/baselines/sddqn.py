@@ -33,6 +33,8 @@ def action_table(lin=LIN_VELS, ang=ANG_VELS, durations=DURATIONS) -> torch.Tenso
 class DiscreteTripleAction(PolicyAction):
     """One-hot policy action [N, A] -> base (v, omega, d) [N, 3] from :func:`action_table`."""
 
+    raw = "one-hot choice among the (v, ω, d) triples"
+
     def __init__(self, table: torch.Tensor | None = None, action_key: str = keys.ACTION) -> None:
         super().__init__(action_key)
         self.register_buffer("table", action_table() if table is None else table)

@@ -95,7 +95,11 @@ class NavigationGymEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"]}
 
     def __init__(self, render_mode: str | None = None, **kwargs) -> None:
-        kwargs.pop("num_envs", None)
+        if kwargs.pop("num_envs", 1) != 1:
+            raise ValueError(
+                "NavigationGymEnv is one robot; for N robots in one env use "
+                "gymnasium.make_vec('afst_rl/Navigation-v0', num_envs=N)"
+            )
         self.core = NavigationEnv(num_envs=1, **kwargs)
         self.observation_space, self.action_space = make_spaces(self.core)
         self.render_mode = render_mode
@@ -120,7 +124,7 @@ class NavigationGymEnv(gym.Env):
         if self._td is None:
             raise RuntimeError("call reset() before step()")
         td = self._td.clone(False)
-        td[keys.ACTION] = torch.as_tensor(np.asarray(action, dtype=np.float32)).reshape(1, 3)
+        td[keys.ACTION] = torch.as_tensor(np.asarray(action, dtype=np.float32))[None]
         nxt = self.core.step(td)[keys.NEXT]
         self._td = nxt
         self._path.append(nxt[keys.POSE][0].numpy().copy())

@@ -279,6 +279,18 @@ class NavigationEnv(EnvBase):
         )
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
+    def check_action_shape(self, action: torch.Tensor) -> torch.Tensor:
+        """``action`` if it is [N, 3]; otherwise a ValueError that says what an action is."""
+        n = self.num_envs
+        if tuple(action.shape) != (n, 3):
+            raise ValueError(
+                f"an action of NavigationEnv is (v, ω, d) per robot: v [m/s], ω [rad/s], d [s], "
+                f"shape ({n}, 3) for its {n} robot(s); got shape {tuple(action.shape)}. A policy "
+                "that outputs (v_raw, ω_raw) goes behind TPSpaceAction: "
+                "TransformedEnv(env, TPSpaceAction())"
+            )
+        return action
+
     def clip_action(self, action: torch.Tensor) -> torch.Tensor:
         """Validate and clip a base action [N, 3] to the robot's limits (see class docstring)."""
         if not torch.isfinite(action).all():
@@ -289,7 +301,7 @@ class NavigationEnv(EnvBase):
         return torch.maximum(torch.minimum(action, self.action_high), self.action_low)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = self.clip_action(tensordict.get(keys.ACTION).reshape(self.num_envs, 3).float())
+        action = self.clip_action(self.check_action_shape(tensordict.get(keys.ACTION)).float())
         v, w, d = action.unbind(-1)
         if self.mode == "mode2":
             d = d.clamp(max=self.control_interval)

@@ -62,26 +62,59 @@ def _scenario(name: str, cfg):
     return FromMap(grid, start=start, goal=goal, tasks=tasks)
 
 
+TASK_COLUMNS = ("x", "y", "yaw", "goal_x", "goal_y")  # [m, m, rad, m, m], world frame
+
+
 def load_tasks(path) -> np.ndarray:
-    """CSV with columns x, y, yaw, goal_x, goal_y (header required) -> float [K, 5]."""
+    """CSV with a header naming the columns x, y, yaw, goal_x, goal_y (any order, others
+    ignored) and one task per row -> float [K, 5] in that column order.
+
+    Every problem is a ValueError naming the file, the row (its line number in the file) and
+    the column: a missing file, no header or a header without a needed column, no task rows, a
+    missing, empty, non-numeric or non-finite (nan, inf) value.
+    """
     import csv
 
     path = Path(str(path))
     if not path.is_file():
         raise ValueError(f"tasks file not found: '{path}'")
-    with path.open() as f:
-        rows = list(csv.DictReader(f))
-    need = ["x", "y", "yaw", "goal_x", "goal_y"]
-    if not rows or any(k not in rows[0] for k in need):
-        raise ValueError(f"tasks file '{path}' must have a header with columns {need}")
-    try:
-        return np.array([[float(r[k]) for k in need] for r in rows])
-    except ValueError as err:
-        raise ValueError(f"tasks file '{path}': non-numeric value ({err})") from err
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        rows = [(reader.line_num, row) for row in reader if any(cell.strip() for cell in row)]
+    header = [h.strip() for h in header or []]
+    missing = [c for c in TASK_COLUMNS if c not in header]
+    if missing:
+        raise ValueError(
+            f"tasks file '{path}': the first line must be a header naming the columns "
+            f"{list(TASK_COLUMNS)}; it lacks {missing} (got {header})"
+        )
+    if not rows:
+        raise ValueError(f"tasks file '{path}' has a header but no task rows")
+    index = {c: header.index(c) for c in TASK_COLUMNS}
+    tasks = np.empty((len(rows), len(TASK_COLUMNS)))
+    for i, (line, row) in enumerate(rows):
+        for j, column in enumerate(TASK_COLUMNS):
+            where = f"tasks file '{path}', row {i + 1} (line {line}), column '{column}'"
+            cell = row[index[column]].strip() if index[column] < len(row) else ""
+            if not cell:
+                raise ValueError(f"{where}: missing value")
+            try:
+                value = float(cell)
+            except ValueError:
+                raise ValueError(f"{where}: {cell!r} is not a number") from None
+            if not np.isfinite(value):
+                raise ValueError(f"{where}: {cell!r} is not a finite number")
+            tasks[i, j] = value
+    return tasks
 
 
-def evaluate_method(cfg) -> list[dict]:
-    """Run cfg.method on each scenario; returns result rows (and writes figures)."""
+def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
+    """Run cfg.method on each scenario; returns result rows and writes the first
+    ``cfg.figures`` trajectory figures of each scenario (their paths appended to ``figures``).
+
+    Every scenario (name, map, tasks file) is built before any episode runs, so a bad one in
+    ``scenarios=[sparse,nosuch]`` fails at once rather than after sparse's episodes."""
     from tqdm import tqdm
 
     from afst_rl.cpu import configure_threads
@@ -91,13 +124,21 @@ def evaluate_method(cfg) -> list[dict]:
     from afst_rl.evaluation.render import outcome_text, render_episode, save_png
     from afst_rl.training.factory import make_env
 
+    for key in ("episodes", "num_envs", "figures", "seed"):
+        low = 0 if key in ("figures", "seed") else 1
+        value = cfg.get(key)
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
+            kind = "a non-negative" if low == 0 else "a positive"
+            raise ValueError(f"{key} must be {kind} integer, got {value!r}")
+    names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
+    if not names:
+        raise ValueError("no scenario to evaluate: set scenario=NAME or scenarios=[NAME,...]")
+    scenarios = [_scenario(str(name), cfg) for name in names]
     configure_threads(int(cfg.get("threads") or 0), who="afst-eval")
     loaded = make_policy(str(cfg.method), cfg.checkpoint, **dict(cfg.get("dwa") or {}))
-    names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
     out_dir = Path(str(cfg.output_dir))
     rows = []
-    for name in names:
-        scenario = _scenario(str(name), cfg)
+    for scenario in scenarios:
         n = int(min(cfg.episodes, cfg.num_envs))
         if loaded.action is None:
             env = NavigationEnv(scenario, num_envs=n, seed=int(cfg.seed), mode=str(cfg.mode))
@@ -158,7 +199,9 @@ def evaluate_method(cfg) -> list[dict]:
                 base.robot.radius,
                 base.goal_radius,
             )
-            save_png(img, out_dir / "figures" / f"{scenario.name}_{rec.index:03d}.png")
+            path = save_png(img, out_dir / "figures" / f"{scenario.name}_{rec.index:03d}.png")
+            if figures is not None:
+                figures.append(path)
     return rows
 
 
@@ -181,10 +224,9 @@ def main(argv: list[str] | None = None) -> int:
     @hydra.main(config_path=None, config_name=register_eval_config(), version_base="1.3")
     def _run(cfg: DictConfig) -> None:
         try:
-            if not (isinstance(cfg.episodes, int) and cfg.episodes >= 1):
-                raise ValueError(f"episodes must be a positive integer, got {cfg.episodes!r}")
             t0 = time.perf_counter()
-            rows = evaluate_method(cfg)
+            figures: list[Path] = []
+            rows = evaluate_method(cfg, figures)
         except (ValueError, CheckpointError, MapError, OSError) as err:
             print(f"error: {err}", file=sys.stderr)
             status["code"] = 2
@@ -199,7 +241,9 @@ def main(argv: list[str] | None = None) -> int:
         print(table)
         total = time.perf_counter() - t0
         print(
-            f"wrote {out / 'results.csv'}, {out / 'results.md'} and figures in {out / 'figures'} ({total:.0f} s; "
+            f"wrote {out / 'results.csv'}, {out / 'results.md'}"
+            + (f" and {len(figures)} figures in {out / 'figures'}" if figures else " (no figures)")
+            + f" ({total:.0f} s; "
             + ", ".join(f"{r['scenario']} {r['wall_s']:.0f} s" for r in rows)
             + ")"
         )

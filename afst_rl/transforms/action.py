@@ -51,9 +51,13 @@ def tp_to_base(
 
 
 class PolicyAction(Transform):
-    """Base: maps a ``dim``-D policy action to the env's 3-D (v, omega, d) on the way in."""
+    """Base: maps a ``dim``-D policy action to the env's 3-D (v, omega, d) on the way in.
+
+    ``raw`` names the policy action's entries for error messages.
+    """
 
     dim = 2
+    raw = "(v_raw, ω_raw)"
 
     def __init__(self, action_key: str = "action") -> None:
         super().__init__(
@@ -64,9 +68,14 @@ class PolicyAction(Transform):
         raise NotImplementedError
 
     def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
-        if action.shape[-1] != self.dim:
+        batch = tuple(self.parent.batch_size) if self.parent is not None else None
+        expected = (*batch, self.dim) if batch is not None else None
+        if action.shape[-1] != self.dim or (expected is not None and action.shape != expected):
+            shape = f"({', '.join(map(str, expected))})" if expected else f"(..., {self.dim})"
             raise ValueError(
-                f"{type(self).__name__} expects a {self.dim}-D policy action, got shape {tuple(action.shape)}"
+                f"behind {type(self).__name__} an action is the policy's raw {self.raw} per "
+                f"robot, shape {shape}, which it turns into the env's (v, ω, d); got shape "
+                f"{tuple(action.shape)}"
             )
         if not torch.isfinite(action).all():
             raise ValueError(
@@ -165,6 +174,7 @@ class Direct3D(PolicyAction):
     """
 
     dim = 3
+    raw = "(v_raw, ω_raw, d_raw)"
 
     def __init__(
         self,
