@@ -189,3 +189,12 @@ def test_gymnasium_make_refuses_num_envs():
     ):
         gymnasium.make(GYM_ID, num_envs=8)
     assert gymnasium.make(GYM_ID, num_envs=1).unwrapped.core.num_envs == 1
+
+
+def test_gymnasium_vector_env_wrong_action_shape():
+    env = gymnasium.make_vec(GYM_ID, num_envs=2)
+    env.reset(seed=0)
+    with pytest.raises(
+        ValueError, match=r"\(v, ω, d\) per robot.*shape \(2, 3\).*got shape \(2, 2\)"
+    ):
+        env.step(np.zeros((2, 2)))

@@ -153,7 +153,10 @@ class NavigationVectorEnv(gym.vector.VectorEnv):
         n = self.num_envs
         action = torch.as_tensor(np.asarray(actions, dtype=np.float32))
         if action.shape != (n, 3):
-            raise ValueError(f"actions must have shape ({n}, 3), got {tuple(action.shape)}")
+            raise ValueError(
+                f"actions are (v, ω, d) per robot: v [m/s], ω [rad/s], d [s], shape ({n}, 3) for "
+                f"{n} robot(s); got shape {tuple(action.shape)}"
+            )
         resetting = self._autoreset.copy()  # robots whose episode ended on the last step
         if resetting.any():
             action = action.clone()

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from afst_rl.training.cli import CONF_DIR
 
@@ -60,6 +61,28 @@ def _scenario(name: str, cfg):
     start = None if cfg.start is None else list(cfg.start)
     goal = None if cfg.goal is None else list(cfg.goal)
     return FromMap(grid, start=start, goal=goal, tasks=tasks)
+
+
+# Robots a learned policy is evaluated on at once, at least. Below 16 rows, the CPU's float32
+# matrix kernels (oneDNN / MKL) take other code paths whose rounding differs in the last bit
+# (~1e-7 in the action), and a navigation episode can amplify that into another outcome; from
+# 16 rows on, each robot's action is the same bit for bit whatever the batch. Smaller batches
+# are padded (tests/test_faults.py: results.csv is identical for num_envs = 100, 32 and 7).
+MIN_POLICY_BATCH = 16
+
+
+def batch_invariant(policy, min_batch: int = MIN_POLICY_BATCH):
+    """``policy`` on batches padded (repeating the last robot) to at least ``min_batch`` robots,
+    so that a robot's deterministic action does not depend on how many are evaluated together."""
+
+    def padded(td):
+        n = td.batch_size[0]
+        if n >= min_batch:
+            return policy(td)
+        index = torch.cat([torch.arange(n), torch.full((min_batch - n,), n - 1)])
+        return td.update(policy(td[index])[:n])
+
+    return padded
 
 
 TASK_COLUMNS = ("x", "y", "yaw", "goal_x", "goal_y")  # [m, m, rad, m, m], world frame
@@ -160,7 +183,7 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         t0 = time.perf_counter()
         summary = run_episodes(
             env,
-            loaded.policy,
+            loaded.policy if cfg.sample else batch_invariant(loaded.policy),
             int(cfg.episodes),
             deterministic=not cfg.sample,
             sample_seed=int(cfg.seed),
