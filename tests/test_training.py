@@ -125,8 +125,6 @@ def test_preset_and_collector_compose(preset, collector):
 def test_logger_composes(logger, tmp_path):
     cfg = config_from_hydra(compose(f"logger={logger}"))
     assert cfg.logger == logger
-    if logger == "tensorboard":
-        pytest.importorskip("tensorboard")
     log = make_logger(cfg.logger, tmp_path)
     log.log_scalar("x", 1.5, step=3)
     assert (tmp_path / "logs").is_dir()
