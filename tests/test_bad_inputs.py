@@ -114,7 +114,7 @@ def test_figures_are_reported_as_written(tmp_path, monkeypatch, capsys, figures)
     rc, stdout, err = _eval(
         monkeypatch,
         capsys,
-        "method=dwa",
+        "method=afst",
         "scenarios=[sparse]",
         "episodes=1",
         "num_envs=1",

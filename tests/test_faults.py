@@ -161,21 +161,24 @@ def _eval_rows(tmp_path, monkeypatch, name: str, *overrides: str) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def test_evaluation_is_identical_across_runs_threads_and_batch_sizes(tmp_path, monkeypatch):
+def _without_timing(rows: list[dict]) -> list[dict]:
+    return [{c: v for c, v in r.items() if c not in TIMING} for r in rows]
+
+
+def test_evaluation_is_identical_across_runs_and_batch_sizes(tmp_path, monkeypatch):
     """100 episodes of the shipped AFST policy: results.csv is the same, to the last digit,
-    except the timing columns, on a second run, with threads=2, and with other batch sizes
-    (the policy's CNN and MLP give each robot the same numbers in any batch on this CPU)."""
-    runs = {
-        "base": _eval_rows(tmp_path, monkeypatch, "base", "threads=1", "num_envs=100"),
-        "again": _eval_rows(tmp_path, monkeypatch, "again", "threads=1", "num_envs=100"),
-        "threads2": _eval_rows(tmp_path, monkeypatch, "threads2", "threads=2", "num_envs=100"),
-        "batch32": _eval_rows(tmp_path, monkeypatch, "batch32", "threads=1", "num_envs=32"),
-        "batch7": _eval_rows(tmp_path, monkeypatch, "batch7", "threads=1", "num_envs=7"),
-    }
-    strip = {
-        k: [{c: v for c, v in r.items() if c not in TIMING} for r in rows]
-        for k, rows in runs.items()
-    }
-    for name, rows in strip.items():
-        assert rows == strip["base"], name
-    assert float(strip["base"][0]["success_rate"]) > 0.5
+    except the timing column, on a second run and with other batch sizes (learned policies are
+    evaluated on at least 16 robots at once, where the CPU's float32 kernels give each robot
+    the same numbers in any batch; num_envs=7 differed in the 4th decimal of reach time and one
+    episode's outcome before that)."""
+    base = _eval_rows(tmp_path, monkeypatch, "base", "threads=1", "num_envs=100")
+    assert float(base[0]["success_rate"]) > 0.5
+    for name, num_envs in (("again", 100), ("batch32", 32), ("batch7", 7)):
+        rows = _eval_rows(tmp_path, monkeypatch, name, "threads=1", f"num_envs={num_envs}")
+        assert _without_timing(rows) == _without_timing(base), name
+
+
+def test_evaluation_is_identical_with_two_threads(tmp_path, monkeypatch):
+    one = _eval_rows(tmp_path, monkeypatch, "threads1", "threads=1", "num_envs=100")
+    two = _eval_rows(tmp_path, monkeypatch, "threads2", "threads=2", "num_envs=100")
+    assert _without_timing(two) == _without_timing(one)
