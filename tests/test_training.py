@@ -501,7 +501,8 @@ def test_run_episodes_reproducible_and_batch_independent():
             assert rx.sim_time == pytest.approx(ry.sim_time, rel=1e-5, abs=1e-6)
             assert rx.path_length == pytest.approx(ry.path_length, rel=1e-5, abs=1e-6)
     for name in ("success_rate", "collision_rate", "timeout_rate", "decisions"):
-        assert getattr(a, name) == getattr(b, name)
+        x, y = getattr(a, name), getattr(b, name)  # decisions: NaN when no episode arrives
+        assert x == y or (math.isnan(x) and math.isnan(y))
     assert a.reach_time == b.reach_time or (math.isnan(a.reach_time) and math.isnan(b.reach_time))
     # the summary is the mean over the records
     assert a.success_rate == sum(r.arrived for r in a.records) / 6

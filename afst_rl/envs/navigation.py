@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
@@ -61,7 +62,9 @@ class NavigationEnv(EnvBase):
     path_length, sim_time, decisions, episode).
 
     Episodes: every reset of a robot takes the next index of the scenario's stream fixed by
-    ``seed`` (robots in order), so the same seed gives the same episodes.
+    ``seed`` (robots in order), so the same seed gives the same episodes. They are drawn ahead
+    in blocks of ``min(PREFETCH, num_envs)`` whose first observations are computed in one batch;
+    what a robot gets does not depend on the block size.
 
     Args:
         scenario: scenario name or instance. Defaults to "sparse".
@@ -80,6 +83,7 @@ class NavigationEnv(EnvBase):
     """
 
     batch_locked = True
+    PREFETCH = 64  # episodes drawn and observed together, ahead of the resets that take them
 
     def __init__(
         self,
@@ -136,6 +140,8 @@ class NavigationEnv(EnvBase):
         self.seed = int(seed)
         self._next_episode = 0
         self.episodes: list[Episode | None] = [None] * num_envs
+        self._ahead: dict | None = None  # the block of episodes drawn ahead (see _fetch)
+        self._ahead_fields: torch.Tensor | None = None  # [B, 1, H, W] kept for their fields
         self._make_specs()
         self._init_state()
 
@@ -203,14 +209,13 @@ class NavigationEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         self.seed = 0 if seed is None else int(seed)
         self._next_episode = 0
+        self._ahead = None
 
     # ------------------------------------------------------------------ observation
-    def _observe(self, idx: torch.Tensor | None = None) -> None:
-        """Recompute local maps and relative goals of robots ``idx`` (all if None)."""
-        if idx is None:
-            field, pose, goal = self.field, self.pose, self.goal_world
-        else:
-            field, pose, goal = self.field.subset(idx), self.pose[idx], self.goal_world[idx]
+    def _observation(
+        self, field: ClearanceField, pose: torch.Tensor, goal: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Local maps [M, 1, S, S] and robot-frame goals [M, 2] at poses [M, 3] in ``field``."""
         ranges = cast_rays(field, pose, self.angles, self.laser_range)
         local_map = self.rasterizer(ranges)
         rel = goal - pose[:, :2]
@@ -218,6 +223,15 @@ class NavigationEnv(EnvBase):
         goal_local = torch.stack(
             [c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], dim=-1
         )
+        return local_map, goal_local
+
+    def _observe(self, idx: torch.Tensor | None = None) -> None:
+        """Recompute local maps and relative goals of robots ``idx`` (all if None)."""
+        if idx is None:
+            field, pose, goal = self.field, self.pose, self.goal_world
+        else:
+            field, pose, goal = self.field.subset(idx), self.pose[idx], self.goal_world[idx]
+        local_map, goal_local = self._observation(field, pose, goal)
         if idx is None:
             self.local_map, self.goal_local = local_map, goal_local
         else:  # out of place: tensors handed out earlier must not change
@@ -241,33 +255,82 @@ class NavigationEnv(EnvBase):
             keys.EPISODE: self.episode_index.unsqueeze(-1).clone(),
         }
 
-    # ------------------------------------------------------------------ reset / step
-    def _load_episode(self, i: int, episode: Episode) -> None:
-        if episode.grid_map.shape != self.scenario.map_shape:
-            raise ValueError(
-                f"episode map shape {episode.grid_map.shape} != scenario map shape {self.scenario.map_shape}"
-            )
-        if not self.field.shared:
-            self.field.clearance[i, 0] = torch.from_numpy(episode.grid_map.clearance)
-        self.episodes[i] = episode
-        self.pose[i] = torch.as_tensor(episode.start, dtype=torch.float32)
-        self.goal_world[i] = torch.as_tensor(episode.goal, dtype=torch.float32)
-        self.episode_index[i] = episode.index
+    # ------------------------------------------------------------------ episodes
+    def _fetch(self, count: int) -> None:
+        """Draw the ``count`` episodes that follow those handed out and compute their first
+        observations in one batch: one laser and local-map pass for the block instead of one per
+        reset. Their fields go to a buffer kept between blocks (a fresh multi-MB tensor costs
+        more in page faults than the copy)."""
+        episodes = self.scenario.episodes(self.seed, count, self._next_episode)
+        for ep in episodes:
+            if ep.grid_map.shape != self.scenario.map_shape:
+                raise ValueError(
+                    f"episode map shape {ep.grid_map.shape} != scenario map shape {self.scenario.map_shape}"
+                )
+        pose = torch.from_numpy(np.stack([ep.start for ep in episodes])).float()
+        goal = torch.from_numpy(np.stack([ep.goal for ep in episodes])).float()
+        field = self.field
+        if not field.shared:
+            if self._ahead_fields is None or len(self._ahead_fields) < count:
+                self._ahead_fields = torch.empty(count, *field.clearance.shape[1:])
+            clearance = self._ahead_fields[:count]
+            for row, ep in zip(clearance, episodes, strict=True):
+                row[0].copy_(torch.from_numpy(ep.grid_map.clearance))
+            field = ClearanceField(clearance, field.resolution, field.origin)
+        local_map, goal_local = self._observation(field, pose, goal)
+        self._ahead = {
+            "episodes": episodes,
+            "pose": pose,
+            "goal": goal,
+            "local_map": local_map,
+            "goal_local": goal_local,
+            "next": 0,  # first row not handed out yet
+        }
 
+    def _load_episodes(self, idx: torch.Tensor) -> None:
+        """Put robots ``idx`` (in order) into the next episodes of the stream, observed."""
+        parts = []  # (robots, rows of the block they take, local maps, robot-frame goals)
+        done = 0
+        while done < idx.numel():
+            ahead = self._ahead
+            if ahead is None or ahead["next"] == len(ahead["episodes"]):
+                # a stand-in scenario that hands out queued episodes (NavigationVectorEnv)
+                # is asked for no more episodes than robots reset
+                left = idx.numel() - done
+                ahead_ok = isinstance(self.scenario, Scenario)
+                self._fetch(min(self.PREFETCH, self.num_envs if ahead_ok else left))
+                ahead = self._ahead
+            first = ahead["next"]
+            take = min(idx.numel() - done, len(ahead["episodes"]) - first)
+            robots, rows = idx[done : done + take], slice(first, first + take)
+            if not self.field.shared:
+                self.field.clearance.index_copy_(0, robots, self._ahead_fields[rows])
+            for i, ep in zip(robots.tolist(), ahead["episodes"][rows], strict=True):
+                self.episodes[i] = ep
+                self.episode_index[i] = ep.index
+            self.pose[robots] = ahead["pose"][rows]
+            self.goal_world[robots] = ahead["goal"][rows]
+            parts.append((ahead["local_map"][rows], ahead["goal_local"][rows]))
+            ahead["next"] += take
+            self._next_episode += take
+            done += take
+        # out of place: tensors handed out earlier must not change
+        local_map, goal_local = (torch.cat(p) for p in zip(*parts, strict=True))
+        self.local_map = self.local_map.index_put((idx,), local_map)
+        self.goal_local = self.goal_local.index_put((idx,), goal_local)
+
+    # ------------------------------------------------------------------ reset / step
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
         if mask is None:
             idx = torch.arange(self.num_envs)
         else:
             idx = mask.reshape(self.num_envs).nonzero().squeeze(-1)
-        for i in idx.tolist():
-            self._load_episode(i, self.scenario.episode(self.seed, self._next_episode))
-            self._next_episode += 1
+        if idx.numel():
+            self._load_episodes(idx)
         self.path_length[idx] = 0.0
         self.sim_time[idx] = 0.0
         self.decisions[idx] = 0
-        if idx.numel():
-            self._observe(None if idx.numel() == self.num_envs else idx)
         n = self.num_envs
         false = torch.zeros(n, dtype=torch.bool)
         out = self._output(torch.zeros(n), false, false)

@@ -211,9 +211,17 @@ class GridMap:
 
         Zero on obstacles; the area outside the map counts as obstacle.
         """
-        free = np.pad(1 - self.occupancy, 1, constant_values=0)
-        dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        return (dist[1:-1, 1:-1] * self.resolution).astype(np.float32)
+        h, w = self.shape
+        free = np.zeros((h + 2, w + 2), np.uint8)  # a ring of obstacle around the map
+        np.subtract(1, self.occupancy, out=free[1:-1, 1:-1])
+        dist = cv2.distanceTransform(free, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)[1:-1, 1:-1]
+        # OpenCV's result can differ in the last bit between two calls on one image (seen on a
+        # loaded machine); the exact distance is the root of a whole number of squared cells, so
+        # round to that: one map, one field (float32 holds the squares exactly below 1024 cells)
+        if max(h, w) >= 700:
+            dist = dist.astype(np.float64)
+        dist = np.sqrt(np.rint(dist * dist)).astype(np.float32, copy=False)
+        return np.multiply(dist, np.float32(self.resolution), dtype=np.float32)
 
     @cached_property
     def clearance(self) -> np.ndarray:

@@ -31,9 +31,12 @@ where a probe policy kept clipping wall ends; a 0.25 m end is hit by two or more
 the laser's range. Thicker walls, like the authors' 0.5 m corridor walls, would not leave 0.75 m
 corridors (0.41 m to spare around the 0.34 m robot) in a 6 x 6 m spiral of 1.5 turns.
 
-Cost: a layout (draw, distance field, components) is drawn once and shared by
-``episodes_per_layout`` consecutive episodes; the per-layout start/goal candidate cells are kept
-with it, so sampling one episode is a few array look-ups.
+Cost: the ``episodes_per_layout`` (8) consecutive episodes of one layout are drawn together, as
+a block fixed by (seed, block index): the layout (draw, exact distance field, components: 0.3-0.6
+ms, most of it OpenCV's distance transform), then all their starts and goals at once by
+vectorised rejection sampling (~0.05 ms). (scenario, seed, index) still fixes an episode exactly.
+Eight episodes per layout (four before) halve the layout's share of a reset; each has its own
+start, goal and heading, and the 500 test episodes still cover 63 layouts per scenario.
 """
 
 from __future__ import annotations
@@ -42,7 +45,7 @@ import math
 import zlib
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import cv2
 import numpy as np
@@ -52,8 +55,10 @@ from afst_rl.world.grid_map import GridMap, MapError
 RESOLUTION = 0.05  # [m/px] of the generated scenario maps
 WALL = 0.25  # [m] thickness of generated walls, room borders included (see the module docstring)
 MAX_LAYOUT_TRIES = 50  # bounded retries when random obstacles disconnect start and goal
-MAX_START_TRIES = 20  # starts tried on one layout before drawing a replacement layout
-LAYOUT_CACHE = 64  # recently drawn layouts kept per scenario instance
+MAX_START_TRIES = 20  # starts tried by exhaustive search before drawing a replacement layout
+REJECTION_DRAWS = 16  # candidate cells drawn at once per start or goal ...
+REJECTION_ROUNDS = 4  # ... in this many rounds, before the exhaustive search
+BLOCK_CACHE = 64  # recently drawn blocks (one layout and its episodes) kept per scenario
 
 Region = tuple[float, float, float, float]  # (x0, x1, y0, y1) [m]
 Segment = tuple[float, float, float, float]  # (x0, y0, x1, y1) [m]
@@ -84,7 +89,8 @@ def _rng(name: str, *parts: int) -> np.random.Generator:
 
 
 class _Layout:
-    """A map with the cells that start/goal sampling draws from, computed once per map.
+    """A map with what start/goal sampling needs (the components of its inflated free space),
+    computed once per map.
 
     Args:
         grid: the map. clearance: required clearance of starts and goals [m].
@@ -93,57 +99,132 @@ class _Layout:
     def __init__(self, grid: GridMap, clearance: float) -> None:
         self.grid = grid
         self.labels = grid.components(clearance).ravel()  # [H*W], 0 = too close to obstacles
-        self._cells: dict[Region | None, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._frame = (grid.shape, grid.resolution, grid.origin)
+        self.xs, self.ys = _cell_centres(*self._frame)
+        self._cells: dict[Region | None, np.ndarray] = {}
 
-    def cells(self, region: Region | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Flat indices of the valid cells in ``region`` (all if None), in increasing order, with
-        their world x and y [m]."""
-        if region not in self._cells:
-            grid = self.grid
-            h, w = grid.shape
-            xs, ys = _cell_centres(grid)
-            valid = self.labels.reshape(h, w) > 0
-            if region is not None:
-                x0, x1, y0, y1 = region
-                valid = valid & ((ys >= y0) & (ys <= y1))[:, None] & ((xs >= x0) & (xs <= x1))
-            flat = np.flatnonzero(valid)
-            self._cells[region] = (flat, xs[flat % w], ys[flat // w])
-        return self._cells[region]
+    def _box(self, region: Region | None) -> tuple[int, int, int, int]:
+        """(r0, r1, c0, c1): the rows and columns of the cells whose centres lie in ``region``."""
+        return _region_box(*self._frame, region)
 
-    def sample_pair(
+    def _draw_cells(self, rng: np.random.Generator, boxes: np.ndarray) -> np.ndarray:
+        """Flat indices [P, REJECTION_DRAWS] of cells drawn uniformly from the cells of each row's
+        box (r0, r1, c0, c1) of ``boxes`` [P, 4]."""
+        r0, r1, c0, c1 = (b[:, None] for b in boxes.T)
+        width = np.maximum(c1 - c0, 1)
+        k = rng.integers(np.maximum((r1 - r0) * width, 1), size=(len(boxes), REJECTION_DRAWS))
+        return (r0 + k // width) * self.xs.size + c0 + k % width
+
+    def _xy(self, flat: np.ndarray) -> np.ndarray:
+        """World (x, y) [m] of the centres of flat cell indices [...] -> [..., 2]."""
+        w = self.xs.size
+        return np.stack([self.xs[flat % w], self.ys[flat // w]], axis=-1)
+
+    def sample_pairs(
         self,
         rng: np.random.Generator,
+        count: int,
         start_region: Region | None,
         goal_region: Region | None,
         goal_distance: tuple[float, float] = (0.0, math.inf),
-    ) -> tuple[np.ndarray, np.ndarray] | None:
-        """(start_xy, goal_xy) in one component, ``goal_distance`` = (min, max) apart [m], or None
-        when ``MAX_START_TRIES`` starts found no goal."""
-        starts, sx, sy = self.cells(start_region)
-        goals, gx, gy = self.cells(goal_region)
+        swap: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``count`` (start_xy, goal_xy) pairs in one component, ``goal_distance`` = (min, max)
+        apart [m], the two regions swapped in the rows where ``swap`` (bool [count]) is set:
+        (found bool [count], start_xy [count, 2], goal_xy [count, 2]).
+
+        Each start is uniform over the valid cells of its region and each goal uniform over the
+        valid cells of its region that the start can reach: by rejection, all pairs at once
+        (``REJECTION_DRAWS`` candidates per round), with an exhaustive search for the rare pair
+        that rejection does not find.
+        """
+        swap = np.zeros(count, bool) if swap is None else np.asarray(swap, bool)
+        regions = np.array([self._box(start_region), self._box(goal_region)])  # [2, 4]
+        start_boxes, goal_boxes = regions[swap.astype(int)], regions[1 - swap.astype(int)]
+        lo, hi = goal_distance
+        found = np.zeros(count, bool)
+        start, goal = np.zeros((count, 2)), np.zeros((count, 2))
+        pending = np.flatnonzero((start_boxes[:, 1] > 0) & (goal_boxes[:, 1] > 0))
+        for _ in range(REJECTION_ROUNDS):
+            if pending.size == 0:
+                break
+            rows = np.arange(pending.size)
+            s = self._draw_cells(rng, start_boxes[pending])
+            s = s[rows, (self.labels[s] > 0).argmax(1)]  # first valid candidate (any if none)
+            g = self._draw_cells(rng, goal_boxes[pending])
+            ok = (self.labels[g] == self.labels[s][:, None]) & (self.labels[s] > 0)[:, None]
+            if lo > 0 or hi < math.inf:
+                d2 = ((self._xy(g) - self._xy(s)[:, None]) ** 2).sum(-1)
+                ok &= (d2 >= lo * lo) & (d2 <= hi * hi)
+            g = g[rows, ok.argmax(1)]
+            hit = ok.any(1)
+            done = pending[hit]
+            found[done] = True
+            start[done], goal[done] = self._xy(s[hit]), self._xy(g[hit])
+            pending = pending[~hit]
+        for i in pending:
+            ends = (goal_region, start_region) if swap[i] else (start_region, goal_region)
+            pair = self._search_pair(rng, *ends, goal_distance)
+            if pair is not None:
+                found[i] = True
+                start[i], goal[i] = pair
+        return found, start, goal
+
+    def _cells_in(self, region: Region | None) -> np.ndarray:
+        """Flat indices of the valid cells in ``region``, in increasing order (cached)."""
+        if region not in self._cells:
+            r0, r1, c0, c1 = self._box(region)
+            h, w = self.ys.size, self.xs.size
+            valid = np.zeros((h, w), bool)
+            valid[r0:r1, c0:c1] = self.labels.reshape(h, w)[r0:r1, c0:c1] > 0
+            self._cells[region] = np.flatnonzero(valid)
+        return self._cells[region]
+
+    def _search_pair(self, rng, start_region, goal_region, goal_distance):
+        """One pair by exhaustive search over the valid cells (``MAX_START_TRIES`` starts), or
+        None when those starts reach no goal."""
+        starts, goals = self._cells_in(start_region), self._cells_in(goal_region)
         if starts.size == 0 or goals.size == 0:
             return None
-        goal_labels = self.labels[goals]
+        goal_labels, goal_xy = self.labels[goals], self._xy(goals)
         lo, hi = goal_distance
         for _ in range(MAX_START_TRIES):
-            i = int(rng.integers(starts.size))
-            ok = goal_labels == self.labels[starts[i]]
+            s = int(starts[rng.integers(starts.size)])
+            ok = goal_labels == self.labels[s]
             if lo > 0 or hi < math.inf:
-                d2 = (gx - sx[i]) ** 2 + (gy - sy[i]) ** 2
+                d2 = ((goal_xy - self._xy(s)) ** 2).sum(-1)
                 ok &= (d2 >= lo * lo) & (d2 <= hi * hi)
             candidates = np.flatnonzero(ok)
             if candidates.size:
-                j = int(candidates[rng.integers(candidates.size)])
-                return np.array([sx[i], sy[i]]), np.array([gx[j], gy[j]])
+                return self._xy(s), goal_xy[candidates[rng.integers(candidates.size)]]
         return None
 
 
-def _cell_centres(grid: GridMap) -> tuple[np.ndarray, np.ndarray]:
-    """World x of each column and y of each row of cell centres [m]: ([W], [H])."""
-    h, w = grid.shape
-    xs = grid.origin[0] + (np.arange(w) + 0.5) * grid.resolution
-    ys = grid.origin[1] + (h - 0.5 - np.arange(h)) * grid.resolution
+@lru_cache(maxsize=16)
+def _cell_centres(shape, resolution, origin) -> tuple[np.ndarray, np.ndarray]:
+    """World x of each column and y of each row of cell centres [m] of a map of ``shape`` (H, W):
+    ([W], [H]), read-only (shared by every map of that frame)."""
+    h, w = shape
+    xs = origin[0] + (np.arange(w) + 0.5) * resolution
+    ys = origin[1] + (h - 0.5 - np.arange(h)) * resolution
+    xs.flags.writeable = ys.flags.writeable = False
     return xs, ys
+
+
+@lru_cache(maxsize=64)
+def _region_box(shape, resolution, origin, region: Region | None) -> tuple[int, int, int, int]:
+    """(r0, r1, c0, c1): the rows and columns of the cells whose centres lie in ``region``
+    (all cells if None; (0, 0, 0, 0) if none)."""
+    h, w = shape
+    if region is None:
+        return 0, h, 0, w
+    xs, ys = _cell_centres(shape, resolution, origin)
+    x0, x1, y0, y1 = region
+    cols = np.flatnonzero((xs >= x0) & (xs <= x1))
+    rows = np.flatnonzero((ys >= y0) & (ys <= y1))
+    if not (cols.size and rows.size):
+        return 0, 0, 0, 0
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
 
 
 class Scenario(ABC):
@@ -186,8 +267,8 @@ class _DrawnScenario(Scenario):
 
     Args:
         episodes_per_layout: consecutive episodes that share one obstacle layout (each with its
-            own start, goal and heading). Drawing a layout costs ~0.5 ms, sampling a start/goal
-            pair ~0.02 ms. Defaults to 4.
+            own start, goal and heading), drawn together as one block. A layout costs 0.3-0.6
+            ms, a start/goal pair ~0.01 ms. Defaults to 8; 1 draws a layout per episode.
     """
 
     size = 10.0  # [m]
@@ -202,7 +283,7 @@ class _DrawnScenario(Scenario):
     goal_distance = (0.0, math.inf)  # [m] (min, max) straight-line start-goal distance
 
     def __init__(
-        self, robot_radius: float = 0.17, margin: float = 0.05, episodes_per_layout: int = 4
+        self, robot_radius: float = 0.17, margin: float = 0.05, episodes_per_layout: int = 8
     ) -> None:
         super().__init__(robot_radius, margin)
         if not (isinstance(episodes_per_layout, int) and episodes_per_layout >= 1):
@@ -210,7 +291,7 @@ class _DrawnScenario(Scenario):
                 f"episodes_per_layout must be a positive integer, got {episodes_per_layout!r}"
             )
         self.episodes_per_layout = episodes_per_layout
-        self._layouts: dict[tuple[int, int, int], _Layout] = {}
+        self._blocks: dict[tuple[int, int], list[Episode]] = {}
 
     @property
     def map_shape(self) -> tuple[int, int]:
@@ -247,17 +328,18 @@ class _DrawnScenario(Scenario):
         """Draw ``obstacles`` rotated rectangles (70 %) or discs with sides in ``obstacle_size``
         [m] whose centres lie in ``obstacle_area``."""
         x0, x1, y0, y1 = self.obstacle_area
-        h = self.map_shape[0]
-        for _ in range(self.obstacles):
-            cx, cy = rng.uniform(x0, x1), rng.uniform(y0, y1)
-            a, b = rng.uniform(*self.obstacle_size, size=2)
-            if rng.random() < 0.3:
-                col, row = self._px(cx, cy)
-                cv2.circle(img, (col, row), max(1, int(round(a / 2 / RESOLUTION))), 1, thickness=-1)
+        n, h = self.obstacles, self.map_shape[0]
+        cx, cy = rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)
+        sides = rng.uniform(*self.obstacle_size, size=(n, 2)) / RESOLUTION  # [px]
+        disc = rng.random(n) < 0.3
+        angle = rng.uniform(0, 180, n)  # [deg]
+        for i in range(n):
+            if disc[i]:
+                radius = max(1, int(round(sides[i, 0] / 2)))
+                cv2.circle(img, self._px(cx[i], cy[i]), radius, 1, thickness=-1)
             else:
-                angle = float(rng.uniform(0, 180))
-                centre = (cx / RESOLUTION, h - cy / RESOLUTION)
-                box = cv2.boxPoints((centre, (a / RESOLUTION, b / RESOLUTION), angle))
+                centre = (cx[i] / RESOLUTION, h - cy[i] / RESOLUTION)
+                box = cv2.boxPoints((centre, tuple(sides[i]), float(angle[i])))
                 cv2.fillPoly(img, [np.round(box).astype(np.int32)], 1)
 
     def _draw(self, rng: np.random.Generator) -> np.ndarray:
@@ -268,39 +350,60 @@ class _DrawnScenario(Scenario):
 
     # episodes --------------------------------------------------------------------------------
     def _layout(self, seed: int, layout_index: int, attempt: int) -> _Layout:
-        key = (int(seed), int(layout_index), int(attempt))
-        layout = self._layouts.get(key)
-        if layout is None:
-            rng = _rng(self.name + "/layout", *key)
-            layout = _Layout(GridMap(self._draw(rng), RESOLUTION, name=self.name), self._clear)
-            if len(self._layouts) >= LAYOUT_CACHE:
-                self._layouts.pop(next(iter(self._layouts)))
-            self._layouts[key] = layout
-        return layout
+        rng = _rng(self.name + "/layout", seed, layout_index, attempt)
+        return _Layout(GridMap(self._draw(rng), RESOLUTION, name=self.name), self._clear)
 
     def layout(self, seed: int, layout_index: int, attempt: int = 0) -> GridMap:
-        """The ``layout_index``-th map of the stream fixed by ``seed`` (recent ones cached);
+        """The ``layout_index``-th map of the stream fixed by ``seed`` (drawn afresh);
         ``attempt`` > 0 draws a replacement for a layout without a valid start/goal pair."""
         return self._layout(seed, layout_index, attempt).grid
 
     def episode(self, seed: int, index: int) -> Episode:
-        """Episode ``index`` uses layout ``index // episodes_per_layout`` (a new layout is drawn
-        if that one has no valid start/goal pair) and its own seeded start, goal and heading."""
-        rng = _rng(self.name, seed, index)
-        base = int(index) // self.episodes_per_layout
+        """Episode ``index`` is one of the block of ``episodes_per_layout`` consecutive episodes
+        drawn together on layout ``index // episodes_per_layout`` (see ``_draw_block``)."""
+        block, offset = divmod(int(index), self.episodes_per_layout)
+        key = (int(seed), block)
+        episodes = self._blocks.get(key)
+        if episodes is None:
+            episodes = self._draw_block(*key)
+            if len(self._blocks) >= BLOCK_CACHE:
+                self._blocks.pop(next(iter(self._blocks)))
+            self._blocks[key] = episodes
+        return episodes[offset]
+
+    def _draw_block(self, seed: int, block: int) -> list[Episode]:
+        """The episodes of one layout, fixed by (seed, block): which end each starts from, its
+        start and goal (drawn for all of them at once), its heading. An episode without a valid
+        pair on the layout moves to a replacement layout (attempt 1, 2, ...)."""
+        count = self.episodes_per_layout
+        rng = _rng(self.name, seed, block)
+        swap = rng.random(count) < 0.5 if self.swap_ends else np.zeros(count, bool)
+        start, goal = np.zeros((count, 3)), np.zeros((count, 2))
+        grids: list[GridMap | None] = [None] * count
+        pending = np.arange(count)
         for attempt in range(MAX_LAYOUT_TRIES):
-            layout = self._layout(seed, base, attempt)
-            regions = (self.start_region, self.goal_region)
-            if self.swap_ends and rng.random() < 0.5:
-                regions = regions[::-1]
-            pair = layout.sample_pair(rng, *regions, self.goal_distance)
-            if pair is not None:
-                start_xy, goal = pair
-                start = np.array([start_xy[0], start_xy[1], rng.uniform(-np.pi, np.pi)])
-                return Episode(layout.grid, start, goal, index)
-        raise RuntimeError(
-            f"{self.name}: no reachable start/goal after {MAX_LAYOUT_TRIES} layouts (seed {seed}, index {index})"
-        )
+            layout = self._layout(seed, block, attempt)
+            found, s, g = layout.sample_pairs(
+                rng,
+                pending.size,
+                self.start_region,
+                self.goal_region,
+                self.goal_distance,
+                swap[pending],
+            )
+            start[pending[found], :2], goal[pending[found]] = s[found], g[found]
+            for i in pending[found]:
+                grids[i] = layout.grid
+            pending = pending[~found]
+            if pending.size == 0:
+                break
+        else:
+            raise RuntimeError(
+                f"{self.name}: no reachable start/goal after {MAX_LAYOUT_TRIES} layouts (seed {seed}, layout {block})"
+            )
+        start[:, 2] = rng.uniform(-np.pi, np.pi, size=count)
+        first = block * count
+        return [Episode(grids[i], start[i].copy(), goal[i].copy(), first + i) for i in range(count)]
 
 
 def _square_spiral(centre: tuple[float, float], pitch: float, first: int, last: int):
@@ -452,14 +555,15 @@ class FromMap(Scenario):
             t = self.tasks[index % len(self.tasks)]
             return Episode(self.grid_map, t[:3].copy(), t[3:5].copy(), index)
         rng = _rng(self.name, seed, index)
-        pair = self._layout.sample_pair(rng, None, None, (self.min_goal_distance, math.inf))
-        if pair is None:
+        found, start, goal = self._layout.sample_pairs(
+            rng, 1, None, None, (self.min_goal_distance, math.inf)
+        )
+        if not found[0]:
             raise MapError(
                 f"map '{self.grid_map.name}' has no two reachable free positions {self.min_goal_distance} m apart for a robot of radius {self.robot_radius} m"
             )
-        start_xy, goal = pair
         return Episode(
-            self.grid_map, np.array([*start_xy, rng.uniform(-np.pi, np.pi)]), goal, index
+            self.grid_map, np.array([*start[0], rng.uniform(-np.pi, np.pi)]), goal[0], index
         )
 
 
