@@ -280,6 +280,7 @@ class NavigationEnv(EnvBase):
         local_map, goal_local = self._observation(field, pose, goal)
         self._ahead = {
             "episodes": episodes,
+            "index": torch.tensor([ep.index for ep in episodes]),
             "pose": pose,
             "goal": goal,
             "local_map": local_map,
@@ -307,7 +308,7 @@ class NavigationEnv(EnvBase):
                 self.field.clearance.index_copy_(0, robots, self._ahead_fields[rows])
             for i, ep in zip(robots.tolist(), ahead["episodes"][rows], strict=True):
                 self.episodes[i] = ep
-                self.episode_index[i] = ep.index
+            self.episode_index[robots] = ahead["index"][rows]
             self.pose[robots] = ahead["pose"][rows]
             self.goal_world[robots] = ahead["goal"][rows]
             parts.append((ahead["local_map"][rows], ahead["goal_local"][rows]))

@@ -220,8 +220,10 @@ class GridMap:
         # round to that: one map, one field (float32 holds the squares exactly below 1024 cells)
         if max(h, w) >= 700:
             dist = dist.astype(np.float64)
-        dist = np.sqrt(np.rint(dist * dist)).astype(np.float32, copy=False)
-        return np.multiply(dist, np.float32(self.resolution), dtype=np.float32)
+        out = np.multiply(dist, dist)  # one new contiguous array, then in place
+        np.sqrt(np.rint(out, out=out), out=out)
+        out = out.astype(np.float32, copy=False)
+        return np.multiply(out, np.float32(self.resolution), out=out)
 
     @cached_property
     def clearance(self) -> np.ndarray:
