@@ -56,7 +56,7 @@ RESOLUTION = 0.05  # [m/px] of the generated scenario maps
 WALL = 0.25  # [m] thickness of generated walls, room borders included (see the module docstring)
 MAX_LAYOUT_TRIES = 50  # bounded retries when random obstacles disconnect start and goal
 MAX_START_TRIES = 20  # starts tried by exhaustive search before drawing a replacement layout
-REJECTION_DRAWS = 16  # candidate cells drawn at once per start or goal ...
+REJECTION_DRAWS = 32  # candidate cells drawn at once per start or goal ...
 REJECTION_ROUNDS = 4  # ... in this many rounds, before the exhaustive search
 BLOCK_CACHE = 64  # recently drawn blocks (one layout and its episodes) kept per scenario
 
@@ -136,7 +136,9 @@ class _Layout:
         Each start is uniform over the valid cells of its region and each goal uniform over the
         valid cells of its region that the start can reach: by rejection, all pairs at once
         (``REJECTION_DRAWS`` candidates per round), with an exhaustive search for the rare pair
-        that rejection does not find.
+        that rejection does not find. A start whose goal is not among its round's candidates is
+        drawn again: a start with a quarter of the goal cells valid (dense, near a corner) is
+        redrawn with probability 0.75^32 = 1e-4, a negligible bias.
         """
         swap = np.zeros(count, bool) if swap is None else np.asarray(swap, bool)
         regions = np.array([self._box(start_region), self._box(goal_region)])  # [2, 4]
