@@ -108,6 +108,7 @@ def test_one_epoch_matches_the_previous_update_loop():
         normalize_advantage=cfg.normalize_advantage,
         critic_coeff=0.0,
         loss_critic_type="smooth_l1",
+        functional=False,
     )
     policy_opt = torch.optim.Adam(actor.parameters(), lr=cfg.policy_lr)
     value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)

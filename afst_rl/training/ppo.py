@@ -155,6 +155,8 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
     actor, value = build_networks(cfg)
     # critic_coeff=0: the policy passes compute only the clipped objective (no critic forward on
     # every policy minibatch); the value passes call loss_critic, the same smooth-L1 loss.
+    # functional=False: torchrl's functional parameter copies lose the channels-last layout and
+    # made every convolution convert it (measured: update 1.0 s vs 1.45 s per epoch).
     loss_module = ClipPPOLoss(
         actor,
         value,
@@ -163,6 +165,7 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
         normalize_advantage=cfg.normalize_advantage,
         critic_coeff=0.0,
         loss_critic_type="smooth_l1",
+        functional=False,  # the modules' own (channels-last) weights, not functional copies
     )
     # The estimator reads V(s) and V(s') that the loop writes with one plain call each.
     advantage = make_estimator(cfg.estimator, None, cfg.gamma, cfg.lmbda)
