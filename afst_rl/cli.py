@@ -154,9 +154,7 @@ def scenarios(argv: list[str] | None = None) -> None:
     from afst_rl.world.survey import format_table, preview, survey
 
     p = argparse.ArgumentParser(prog="afst-scenarios", description=scenarios.__doc__)
-    p.add_argument(
-        "--scenarios", nargs="+", default=list(PAPER_SCENARIOS), choices=PAPER_SCENARIOS
-    )
+    p.add_argument("--scenarios", nargs="+", default=list(PAPER_SCENARIOS), choices=PAPER_SCENARIOS)
     p.add_argument("--seed", type=int, default=100000, help="episode seed (test set: 100000)")
     p.add_argument("--episodes", type=int, default=500, help="first N episodes of the seed")
     p.add_argument("--preview", type=int, default=4, help="episodes per scenario in the figure")
