@@ -32,8 +32,8 @@ def parse_row(text: str) -> dict:
     """``label=path[,sample][,cap=S]`` -> dict(label, checkpoint, sample, cap)."""
     if "=" not in text:
         raise SystemExit(f"row {text!r}: expected label=checkpoint[,sample][,cap=SECONDS]")
-    label, rest = text.split("=", 1)
-    path, *options = rest.split(",")
+    head, *options = text.split(",")
+    label, path = head.rsplit("=", 1)  # a label may itself contain "="
     row = {"label": label, "checkpoint": path, "sample": False, "cap": None}
     for option in options:
         if option == "sample":

@@ -8,8 +8,6 @@ same last gradients in both networks.
 
 from __future__ import annotations
 
-import copy
-
 import torch
 from tensordict import TensorDict
 from torch.testing import assert_close
@@ -17,7 +15,8 @@ from torchrl.objectives import ClipPPOLoss
 
 from afst_rl import keys
 from afst_rl.modules import NetworkSpec, make_actor, make_value
-from afst_rl.training.ppo import UPDATE_KEYS, PPOConfig, update
+from afst_rl.training.collect import contiguous_copy as _contiguous
+from afst_rl.training.ppo import UPDATE_KEYS, PPOConfig, make_loss, update
 
 SPEC = NetworkSpec(channels=(4, 8, 8), hidden=32, goal_hidden=16)
 
@@ -80,15 +79,6 @@ def _reference_update(flat, actor, value, cfg: PPOConfig):
             step(value_opt, critic.mean(), value_params)
 
 
-def _contiguous(module):
-    """A deep copy whose conv weights are stored NCHW-contiguous (as before issue 8)."""
-    module = copy.deepcopy(module)
-    with torch.no_grad():
-        for p in module.parameters():
-            p.data = p.data.contiguous()
-    return module
-
-
 def test_one_epoch_matches_the_previous_update_loop():
     torch.manual_seed(0)
     cfg = PPOConfig(policy_iters=3, value_iters=3, minibatch_size=128, entropy_coeff=0.01)
@@ -100,16 +90,7 @@ def test_one_epoch_matches_the_previous_update_loop():
     torch.manual_seed(11)
     _reference_update(batch.clone(), ref_actor, ref_value, cfg)
 
-    loss_module = ClipPPOLoss(
-        actor,
-        value,
-        clip_epsilon=cfg.clip_epsilon,
-        entropy_coeff=cfg.entropy_coeff,
-        normalize_advantage=cfg.normalize_advantage,
-        critic_coeff=0.0,
-        loss_critic_type="smooth_l1",
-        functional=False,
-    )
+    loss_module = make_loss(actor, value, cfg)
     policy_opt = torch.optim.Adam(actor.parameters(), lr=cfg.policy_lr)
     value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
     torch.manual_seed(11)

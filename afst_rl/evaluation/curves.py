@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from afst_rl.figures import pyplot, save_figure
+
 CURVES = (
     ("success_rate", "training success rate"),
     ("val_success_rate", "validation success rate (100 fixed sparse episodes)"),
@@ -25,10 +27,7 @@ def read_scalar(run_dir: str | Path, name: str) -> np.ndarray:
 
 def plot_training_curves(run_dirs: dict[str, str | Path], out: str | Path, smooth: int = 5) -> Path:
     """Plot the CURVES of one or more runs (label -> run_dir) into a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, len(CURVES), figsize=(4.2 * len(CURVES), 3.4))
     for ax, (name, title) in zip(axes, CURVES, strict=True):
@@ -45,9 +44,4 @@ def plot_training_curves(run_dirs: dict[str, str | Path], out: str | Path, smoot
         ax.set_xlabel("decisions [millions]")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=110)

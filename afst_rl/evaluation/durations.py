@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from afst_rl.evaluation.render import arc_points
+from afst_rl.figures import pyplot, save_figure
 from afst_rl.world import GridMap
 
 
@@ -53,10 +54,7 @@ def split_durations(episodes, records, robot_radius: float = 0.17) -> dict[str, 
 
 def plot_duration_histogram(durations: dict[str, np.ndarray], out: str | Path, title: str) -> Path:
     """Histogram of the executed durations in trap and open states (density, shared bins)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     top = max([4.0] + [float(v.max()) for v in durations.values() if len(v)])
     bins = np.linspace(0.0, top, 41)
@@ -70,12 +68,7 @@ def plot_duration_histogram(durations: dict[str, np.ndarray], out: str | Path, t
     ax.set_ylabel("density")
     ax.set_title(title)
     ax.legend()
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=120)
 
 
 def plot_duration_trajectories(panels: list[dict], out: str | Path, max_tau: float = 4.0) -> Path:
@@ -87,10 +80,7 @@ def plot_duration_trajectories(panels: list[dict], out: str | Path, max_tau: flo
             with paths) and ``title``.
         max_tau: top of the colour scale [s].
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4.4), squeeze=False)
     scatter = None

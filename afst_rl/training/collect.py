@@ -56,7 +56,7 @@ def make_collector(cfg: TrainConfig, actor, total_frames: int):
     return RayCollection(cfg, factories, actor, **common)
 
 
-def _contiguous_copy(module: torch.nn.Module) -> torch.nn.Module:
+def contiguous_copy(module: torch.nn.Module) -> torch.nn.Module:
     """A deep copy of ``module`` whose parameters and buffers are contiguous tensors."""
     clone = copy.deepcopy(module)
     for t in itertools.chain(clone.parameters(), clone.buffers()):
@@ -88,7 +88,7 @@ class RayCollection:
             raise ImportError("collector=ray needs the ray extra: pip install -e '.[ray]'") from err
         common.pop("auto_register_policy_transforms", None)
         self.actor = actor
-        self.mirror = _contiguous_copy(actor)
+        self.mirror = contiguous_copy(actor)
         init = {**DEFAULT_RAY_INIT_CONFIG, "address": cfg.ray_address, "ignore_reinit_error": True}
         self.collector = RayCollector(
             factories,

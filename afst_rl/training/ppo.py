@@ -102,6 +102,24 @@ def _update(optimizer, loss, params, max_norm) -> float:
     return float(norm)
 
 
+def make_loss(actor, value, cfg: PPOConfig) -> ClipPPOLoss:
+    """The clipped PPO objective over the actor, with the smooth-L1 value loss of ``value``."""
+    # critic_coeff=0: the policy passes compute only the clipped objective (no critic forward on
+    # every policy minibatch); the value passes call loss_critic, the same smooth-L1 loss.
+    # functional=False: torchrl's functional parameter copies lose the channels-last layout and
+    # made every convolution convert it (measured: update 1.0 s vs 1.45 s per epoch).
+    return ClipPPOLoss(
+        actor,
+        value,
+        clip_epsilon=cfg.clip_epsilon,
+        entropy_coeff=cfg.entropy_coeff,
+        normalize_advantage=cfg.normalize_advantage,
+        critic_coeff=0.0,
+        loss_critic_type="smooth_l1",
+        functional=False,  # the modules' own (channels-last) weights, not functional copies
+    )
+
+
 def update(batch, loss_module: ClipPPOLoss, policy_opt, value_opt, cfg: PPOConfig) -> dict:
     """One epoch of PPO updates on a batch that carries advantages and value targets.
 
@@ -153,20 +171,7 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
     run_dir = start_run(cfg)
 
     actor, value = build_networks(cfg)
-    # critic_coeff=0: the policy passes compute only the clipped objective (no critic forward on
-    # every policy minibatch); the value passes call loss_critic, the same smooth-L1 loss.
-    # functional=False: torchrl's functional parameter copies lose the channels-last layout and
-    # made every convolution convert it (measured: update 1.0 s vs 1.45 s per epoch).
-    loss_module = ClipPPOLoss(
-        actor,
-        value,
-        clip_epsilon=cfg.clip_epsilon,
-        entropy_coeff=cfg.entropy_coeff,
-        normalize_advantage=cfg.normalize_advantage,
-        critic_coeff=0.0,
-        loss_critic_type="smooth_l1",
-        functional=False,  # the modules' own (channels-last) weights, not functional copies
-    )
+    loss_module = make_loss(actor, value, cfg)
     # The estimator reads V(s) and V(s') that the loop writes with one plain call each.
     advantage = make_estimator(cfg.estimator, None, cfg.gamma, cfg.lmbda)
     policy_opt = torch.optim.Adam(actor.parameters(), lr=cfg.policy_lr)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from afst_rl.figures import pyplot, save_figure
 from afst_rl.world.paths import path_length, segment_blocked, shortest_path
 from afst_rl.world.scenarios import Episode, Scenario
 
@@ -124,10 +125,7 @@ def format_table(rows: list[ScenarioStats]) -> str:
 def preview(scenarios: list[Scenario], seed: int, per_scenario: int, out: str | Path) -> Path:
     """PNG of the first ``per_scenario`` episodes of each scenario (one row each): obstacles,
     start (green, with heading), goal (red), shortest path (blue), straight line (dashed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(
         len(scenarios),
@@ -160,9 +158,4 @@ def preview(scenarios: list[Scenario], seed: int, per_scenario: int, out: str | 
             ax.set_xticks([])
             ax.set_yticks([])
     fig.suptitle(f"seed {seed}: shortest collision-free paths (blue), straight lines (dashed)")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=90)
