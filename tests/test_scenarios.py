@@ -118,7 +118,7 @@ def test_first_500_episodes_valid(name):
     scenario = make_scenario(name)
     for ep in scenario.episodes(0, 500):
         grid = ep.grid_map
-        start, goal = ep.start[:2], ep.goal
+        start, goal = ep.start[0], ep.goal
         assert ep.start.shape == (3,) and goal.shape == (2,)
         assert -np.pi <= ep.start[2] <= np.pi
         assert grid.contains(start) and grid.contains(goal)
@@ -381,3 +381,41 @@ def test_from_map_sampled_episodes(depot):
         assert depot.clearance_at(ep.goal) >= RADIUS
         assert depot.reachable(ep.start[:2], ep.goal, RADIUS)
         assert np.hypot(*(ep.goal - ep.start[:2])) >= 2.0
+
+
+def test_enclosure_goal_behind_one_door():
+    """The escape-experiment scenario: the goal inside the walled box, the start outside it on
+    the left, exactly one door (a 1 m gap in one side's wall centreline), every pair reachable,
+    and the same (seed, index) gives the same episode."""
+    scenario = make_scenario("enclosure")
+    x0, y0, x1, y1 = scenario.box
+    sides = {"left": [], "right": [], "top": [], "bottom": []}
+    for ep in scenario.episodes(0, 160):
+        grid, sx, (gx, gy) = ep.grid_map, ep.start[0], ep.goal
+        assert sx <= 2.5 and x0 < gx < x1 and y0 < gy < y1
+        assert grid.reachable(ep.start[:2], ep.goal, RADIUS)
+        s = np.arange(0.0, 3.0, RESOLUTION / 2)
+        lines = {
+            "left": np.stack([np.full_like(s, x0), y0 + s], -1),
+            "right": np.stack([np.full_like(s, x1), y0 + s], -1),
+            "bottom": np.stack([x0 + s, np.full_like(s, y0)], -1),
+            "top": np.stack([x0 + s, np.full_like(s, y1)], -1),
+        }
+        free = {}
+        for name, xy in lines.items():
+            rc = np.floor(grid.world_to_pixel(xy)).astype(int)
+            free[name] = (grid.occupancy[rc[:, 0], rc[:, 1]] == 0).sum() * RESOLUTION / 2
+        doors = [name for name, metres in free.items() if metres > 0]
+        assert len(doors) == 1, free
+        assert free[doors[0]] <= scenario.door + RESOLUTION
+        sides[doors[0]].append(ep.index)
+    layouts = {k: len(set(i // scenario.episodes_per_layout for i in v)) for k, v in sides.items()}
+    # the door faces away from the start most often (40 %), and more than one side occurs
+    assert layouts["right"] == max(layouts.values()), layouts
+    assert sum(n > 0 for n in layouts.values()) >= 3, layouts
+    a, b = make_scenario("enclosure"), make_scenario("enclosure")
+    b.episode(7, 4)
+    np.testing.assert_array_equal(a.episode(7, 3).start, b.episode(7, 3).start)
+    np.testing.assert_array_equal(
+        a.episode(7, 3).grid_map.occupancy, b.episode(7, 3).grid_map.occupancy
+    )

@@ -496,6 +496,52 @@ class Hybrid(Dense):
     goal_distance = (3.0, math.inf)
 
 
+class Enclosure(_DrawnScenario):
+    """10 x 10 m room with a dead end to leave the long way round: the goal lies inside a
+    walled 3 x 3 m box with one 1 m door, which faces away from the start in 40 % of the layouts,
+    up or down in 25 % each and towards it in 10 %; 4 random obstacles of 0.3-1 m. The start is
+    in a strip on the left. Not one of the paper's scenarios: a training scenario for the
+    escape experiments (the robot must drive along the box with the goal behind its wall, as in
+    the spiral, which it never sees)."""
+
+    name = "enclosure"
+    size = 10.0
+    obstacles = 4
+    obstacle_size = (0.3, 1.0)
+    obstacle_area = (0.5, 9.5, 0.5, 9.5)
+    start_region = (0.5, 2.5, 1.0, 9.0)
+    goal_region = (5.0, 6.0, 4.5, 5.5)
+    box = (4.0, 3.5, 7.0, 6.5)  # (x0, y0, x1, y1) [m] of the enclosure's wall centrelines
+    door = 1.0  # [m] width of the opening
+    door_sides = ("right", "top", "bottom", "left")
+    door_odds = (0.4, 0.25, 0.25, 0.1)
+
+    def _draw(self, rng: np.random.Generator) -> np.ndarray:
+        img = self.fixed_occupancy.copy()
+        x0, y0, x1, y1 = self.box
+        h = WALL / 2
+        side = self.door_sides[rng.choice(len(self.door_sides), p=self.door_odds)]
+        # walls as (fixed coordinate, from, to, vertical?) along the box's four sides
+        sides = {
+            "left": (x0, y0, y1, True),
+            "right": (x1, y0, y1, True),
+            "bottom": (y0, x0, x1, False),
+            "top": (y1, x0, x1, False),
+        }
+        for name, (c, a, b, vertical) in sides.items():
+            spans = [(a - h, b + h)]
+            if name == side:  # leave the door: a gap of ``door`` metres away from the corners
+                lo = rng.uniform(a + h + 0.2, b - h - 0.2 - self.door)
+                spans = [(a - h, lo), (lo + self.door, b + h)]
+            for s0, s1 in spans:
+                if vertical:
+                    self._box(img, c - h, s0, c + h, s1)
+                else:
+                    self._box(img, s0, c - h, s1, c + h)
+        self._random_obstacles(img, rng)
+        return img
+
+
 class FromMap(Scenario):
     """Episodes on a user's map.
 
@@ -580,7 +626,7 @@ def _as_floats(value, n: int, what: str) -> list[float]:
 
 
 SCENARIOS: dict[str, type[Scenario]] = {
-    cls.name: cls for cls in (Sparse, Dense, Spiral, Zigzag, Hybrid, FromMap)
+    cls.name: cls for cls in (Sparse, Dense, Spiral, Zigzag, Hybrid, Enclosure, FromMap)
 }
 PAPER_SCENARIOS = ("sparse", "dense", "spiral", "zigzag", "hybrid")
 
