@@ -30,6 +30,7 @@ clip_epsilon: 0.2
 entropy_coeff: 0.0
 max_grad_norm: 1.0
 normalize_advantage: true
+bootstrap_timeouts: true  # false: a timeout ends the return (no V(s') bootstrap), for the escape evidence
 network:
   channels: [8, 16, 16]
   hidden: 128

@@ -182,3 +182,25 @@ def test_make_estimator_unknown_kind():
     assert set(ESTIMATORS) == {"egae", "td0", "gae"}
     with pytest.raises(ValueError, match="unknown advantage estimator"):
         make_estimator("vtrace", value_net(), 0.99)
+
+
+@pytest.mark.parametrize("bootstrap", [True, False])
+def test_trainer_advantage_timeout_bootstrap(bootstrap):
+    """The trainer's advantage step (value network outside the estimator) equals the hand-written
+    recursion; with bootstrap_timeouts=False a timeout ends the return like a termination."""
+    from afst_rl.training.ppo import estimate_advantage
+
+    net = value_net(3)
+    data = batch(4)
+    expected_data = data.clone()
+    if not bootstrap:
+        expected_data[keys.NEXT, keys.TERMINATED] = expected_data[keys.NEXT, keys.DONE].clone()
+    adv_ref, target_ref = by_hand(expected_data, net, 0.975, 0.95)
+    estimate_advantage(data, net, make_estimator("egae", None, 0.975, 0.95), bootstrap)
+    torch.testing.assert_close(data["advantage"], adv_ref, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(data["value_target"], target_ref, rtol=1e-5, atol=1e-5)
+    # the two settings differ exactly where a timeout is (row 0 step 6, row 1 step 3) and before it
+    other = batch(4)
+    estimate_advantage(other, net, make_estimator("egae", None, 0.975, 0.95), not bootstrap)
+    differs = (other["advantage"] - data["advantage"]).abs().squeeze(-1) > 1e-6
+    assert differs[0, 6] and differs[1, 3] and not differs[0, 7:].any() and not differs[2].any()

@@ -63,6 +63,8 @@ class PPOConfig(TrainConfig):
     clip_epsilon: float = 0.2
     entropy_coeff: float = 0.0
     normalize_advantage: bool = True
+    # False: a timeout (truncation) ends the return like an arrival or collision, V(s') = 0
+    bootstrap_timeouts: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -75,6 +77,19 @@ class PPOConfig(TrainConfig):
         positive_integers(self, "policy_iters", "value_iters")
         if not 0 <= self.lmbda <= 1:
             raise ValueError(f"need 0 <= lmbda <= 1, got lmbda={self.lmbda}")
+
+
+def estimate_advantage(data, value, advantage, bootstrap_timeouts: bool = True) -> None:
+    """Write ``state_value``, ``("next", "state_value")``, ``advantage`` and ``value_target``
+    into the [N, T] ``data`` in place: V(s) and V(s') by the value network, then the estimator
+    (built with ``value_network=None``). ``bootstrap_timeouts=False`` treats a timeout like an
+    arrival or collision (no V(s') after it), for the escape evidence."""
+    if not bootstrap_timeouts:
+        data[keys.NEXT, keys.TERMINATED] = data[keys.NEXT, keys.DONE].clone()
+    with torch.no_grad():
+        value(data)
+        value(data[keys.NEXT])
+        advantage(data)
 
 
 def build_networks(cfg: PPOConfig):
@@ -217,10 +232,7 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
             data[keys.NEXT, keys.REWARD] = data[keys.NEXT, keys.REWARD] * cfg.reward_scale
             # EGAE over [envs, time]: the collector returns [N, T] (workers stacked on dim 0).
             data = data.reshape(-1, cfg.frames_per_batch // (cfg.num_envs * cfg.workers))
-            with torch.no_grad():
-                value(data)
-                value(data[keys.NEXT])
-                advantage(data)
+            estimate_advantage(data, value, advantage, cfg.bootstrap_timeouts)
             # Only what the losses read is indexed per minibatch (not the next observations).
             batch = data.reshape(-1).select(*UPDATE_KEYS)
             advantaged = time.perf_counter()

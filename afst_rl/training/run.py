@@ -182,6 +182,7 @@ SETTING_RULES: dict[str, tuple] = {
     "clip_epsilon": _number(0, 1, open_high=True),
     "entropy_coeff": _number(0, open_low=False),
     "normalize_advantage": _BOOL,
+    "bootstrap_timeouts": _BOOL,
     # DQNConfig
     "replay_size": _integer(1),
     "batch_size": _integer(1),
