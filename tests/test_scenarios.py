@@ -383,37 +383,42 @@ def test_from_map_sampled_episodes(depot):
         assert np.hypot(*(ep.goal - ep.start[:2])) >= 2.0
 
 
-def test_enclosure_goal_behind_one_door():
-    """The escape-experiment scenario: the goal inside the walled box, the start outside it on
-    the left, exactly one door (a 1 m gap in one side's wall centreline), every pair reachable,
-    and the same (seed, index) gives the same episode."""
-    scenario = make_scenario("enclosure")
-    x0, y0, x1, y1 = scenario.box
+@pytest.mark.parametrize("name", ["enclosure", "nested"])
+def test_enclosure_goal_behind_doors(name):
+    """The escape-experiment scenarios: the goal inside the innermost walled box, the start
+    outside all boxes on the left, exactly one door (a 1 m gap in one side's wall centreline)
+    per box, every pair reachable, and the same (seed, index) gives the same episode."""
+    scenario = make_scenario(name)
+    x0, y0, x1, y1 = scenario.rings[0]
+    outer_x0 = min(r[0] for r in scenario.rings)
     sides = {"left": [], "right": [], "top": [], "bottom": []}
     for ep in scenario.episodes(0, 160):
         grid, sx, (gx, gy) = ep.grid_map, ep.start[0], ep.goal
-        assert sx <= 2.5 and x0 < gx < x1 and y0 < gy < y1
+        assert sx < outer_x0 - 0.3 and x0 < gx < x1 and y0 < gy < y1
         assert grid.reachable(ep.start[:2], ep.goal, RADIUS)
-        s = np.arange(0.0, 3.0, RESOLUTION / 2)
-        lines = {
-            "left": np.stack([np.full_like(s, x0), y0 + s], -1),
-            "right": np.stack([np.full_like(s, x1), y0 + s], -1),
-            "bottom": np.stack([x0 + s, np.full_like(s, y0)], -1),
-            "top": np.stack([x0 + s, np.full_like(s, y1)], -1),
-        }
-        free = {}
-        for name, xy in lines.items():
-            rc = np.floor(grid.world_to_pixel(xy)).astype(int)
-            free[name] = (grid.occupancy[rc[:, 0], rc[:, 1]] == 0).sum() * RESOLUTION / 2
-        doors = [name for name, metres in free.items() if metres > 0]
-        assert len(doors) == 1, free
-        assert free[doors[0]] <= scenario.door + RESOLUTION
-        sides[doors[0]].append(ep.index)
+        for rx0, ry0, rx1, ry1 in scenario.rings:
+            s = np.arange(0.0, rx1 - rx0, RESOLUTION / 2)
+            t = np.arange(0.0, ry1 - ry0, RESOLUTION / 2)
+            lines = {
+                "left": np.stack([np.full_like(t, rx0), ry0 + t], -1),
+                "right": np.stack([np.full_like(t, rx1), ry0 + t], -1),
+                "bottom": np.stack([rx0 + s, np.full_like(s, ry0)], -1),
+                "top": np.stack([rx0 + s, np.full_like(s, ry1)], -1),
+            }
+            free = {}
+            for side, xy in lines.items():
+                rc = np.floor(grid.world_to_pixel(xy)).astype(int)
+                free[side] = (grid.occupancy[rc[:, 0], rc[:, 1]] == 0).sum() * RESOLUTION / 2
+            doors = [side for side, metres in free.items() if metres > 0]
+            assert len(doors) == 1, free
+            assert free[doors[0]] <= scenario.door + RESOLUTION
+            if (rx0, ry0) == (x0, y0):
+                sides[doors[0]].append(ep.index)
     layouts = {k: len(set(i // scenario.episodes_per_layout for i in v)) for k, v in sides.items()}
-    # the door faces away from the start most often (40 %), and more than one side occurs
-    assert layouts["right"] == max(layouts.values()), layouts
     assert sum(n > 0 for n in layouts.values()) >= 3, layouts
-    a, b = make_scenario("enclosure"), make_scenario("enclosure")
+    if name == "enclosure":  # the door faces away from the start most often (40 %)
+        assert layouts["right"] == max(layouts.values()), layouts
+    a, b = make_scenario(name), make_scenario(name)
     b.episode(7, 4)
     np.testing.assert_array_equal(a.episode(7, 3).start, b.episode(7, 3).start)
     np.testing.assert_array_equal(

@@ -511,14 +511,21 @@ class Enclosure(_DrawnScenario):
     obstacle_area = (0.5, 9.5, 0.5, 9.5)
     start_region = (0.5, 2.5, 1.0, 9.0)
     goal_region = (5.0, 6.0, 4.5, 5.5)
-    box = (4.0, 3.5, 7.0, 6.5)  # (x0, y0, x1, y1) [m] of the enclosure's wall centrelines
-    door = 1.0  # [m] width of the opening
+    rings = ((4.0, 3.5, 7.0, 6.5),)  # (x0, y0, x1, y1) [m] of each box's wall centrelines
+    door = 1.0  # [m] width of each box's opening
     door_sides = ("right", "top", "bottom", "left")
     door_odds = (0.4, 0.25, 0.25, 0.1)
 
     def _draw(self, rng: np.random.Generator) -> np.ndarray:
         img = self.fixed_occupancy.copy()
-        x0, y0, x1, y1 = self.box
+        for ring in self.rings:
+            self._draw_ring(img, ring, rng)
+        self._random_obstacles(img, rng)
+        return img
+
+    def _draw_ring(self, img: np.ndarray, ring, rng: np.random.Generator) -> None:
+        """One box of WALL-thick walls with a ``door`` gap at a random place of a random side."""
+        x0, y0, x1, y1 = ring
         h = WALL / 2
         side = self.door_sides[rng.choice(len(self.door_sides), p=self.door_odds)]
         # walls as (fixed coordinate, from, to, vertical?) along the box's four sides
@@ -538,8 +545,17 @@ class Enclosure(_DrawnScenario):
                     self._box(img, c - h, s0, c + h, s1)
                 else:
                     self._box(img, s0, c - h, s1, c + h)
-        self._random_obstacles(img, rng)
-        return img
+
+
+class Nested(Enclosure):
+    """Enclosure inside a second box 1 m further out (a 0.75 m corridor between the two, as wide
+    as the spiral's), each with its own door on a random side: the goal is two dead ends deep.
+    Door odds are uniform over the sides. Not one of the paper's scenarios (escape experiments)."""
+
+    name = "nested"
+    start_region = (0.5, 2.0, 1.0, 9.0)
+    rings = ((4.0, 3.5, 7.0, 6.5), (3.0, 2.5, 8.0, 7.5))
+    door_odds = (0.25, 0.25, 0.25, 0.25)
 
 
 class FromMap(Scenario):
@@ -626,7 +642,7 @@ def _as_floats(value, n: int, what: str) -> list[float]:
 
 
 SCENARIOS: dict[str, type[Scenario]] = {
-    cls.name: cls for cls in (Sparse, Dense, Spiral, Zigzag, Hybrid, Enclosure, FromMap)
+    cls.name: cls for cls in (Sparse, Dense, Spiral, Zigzag, Hybrid, Enclosure, Nested, FromMap)
 }
 PAPER_SCENARIOS = ("sparse", "dense", "spiral", "zigzag", "hybrid")
 
