@@ -3,6 +3,7 @@
 #         collector (sync | multisync | ray), logger (csv | tensorboard).
 # Examples:  afst-train                      afst-train ablation=egae
 #            afst-train -m ablation=none,elu,egae,smdp,tp seed=0,1
+#            afst-train -m +experiment=reproduce seed=0,1,2   (issue 10; see conf/experiment/reproduce.yaml)
 defaults:
   - preset: cpu
   - method: afst
@@ -15,11 +16,13 @@ defaults:
 seed: 0
 scenario: sparse
 mode: mode1
-resume: null  # path to a checkpoint (last.pt) to continue from, counters included
+resume: null  # path to a checkpoint (last.pt) to continue from, counters included; auto: continue
+              # the job folder's last.pt if it has one, else start fresh (a rerun sweep resumes)
 progress: true
 threads: 0  # torch threads per process (0 = cores // concurrent processes; printed at start-up)
 eval_every: 10
 eval_episodes: 100
+patience: 0  # stop after this many validations without a new best SR (0 = off)
 eval_seed: 10000
 checkpoint_every: 5
 init_log_std: -0.5

@@ -7,34 +7,17 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 
 import pytest
 from tiny_runs import TINY_ARGS, tiny_config
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
 
 from afst_rl.training.checkpoint import CheckpointError, load_checkpoint
-from afst_rl.training.cli import main as train_main
 from afst_rl.training.dqn import DQNConfig
 from afst_rl.training.factory import ActionConfig
 from afst_rl.training.ppo import PPOConfig
 from afst_rl.training.run import SETTING_RULES
 from afst_rl.training.train import train
-
-
-@pytest.fixture
-def cli(monkeypatch, tmp_path, capsys):
-    """afst-train in a scratch working directory: returns (exit code, stdout, stderr)."""
-    monkeypatch.setattr(sys, "argv", ["afst-train"])
-    monkeypatch.chdir(tmp_path)
-
-    def run(*args: str):
-        capsys.readouterr()
-        rc = train_main(list(args))
-        out = capsys.readouterr()
-        return rc, out.out, out.err
-
-    return run
 
 
 def _config(run) -> dict:
@@ -258,6 +241,7 @@ BAD_VALUES = {
     "eval_every": 0,
     "eval_episodes": 0,
     "eval_seed": -5,
+    "patience": -1,
     "checkpoint_every": 0,
     "threads": -1,
     "progress": "yes",
@@ -283,6 +267,7 @@ BAD_VALUES = {
     "clip_epsilon": 0.0,
     "entropy_coeff": -0.01,
     "normalize_advantage": "no",
+    "bootstrap_timeouts": "no",
     "replay_size": 0,
     "batch_size": 0,
     "updates_per_batch": -1,

@@ -25,6 +25,30 @@ def read_scalar(run_dir: str | Path, name: str) -> np.ndarray:
     return data[:, :2]
 
 
+def seed_mean_curve(run_dirs, name: str = "val_success_rate") -> dict[str, np.ndarray]:
+    """A logged scalar averaged over runs (seeds) at each of its logged points, the runs cut to
+    the shortest: ``frames`` (decisions, mean over runs), ``wall_time`` (training wall time [s]
+    at that point, mean over runs), ``mean``, ``min`` and ``max`` over runs. Empty arrays when
+    no run logged it."""
+    curves = [read_scalar(d, name) for d in run_dirs]
+    n = min((len(c) for c in curves), default=0)
+    if n == 0:
+        return {k: np.zeros(0) for k in ("frames", "wall_time", "mean", "min", "max")}
+    frames = np.stack([c[:n, 0] for c in curves])
+    values = np.stack([c[:n, 1] for c in curves])
+    walls = []
+    for d, steps in zip(run_dirs, frames, strict=True):
+        wall = read_scalar(d, "wall_time")
+        walls.append(np.interp(steps, wall[:, 0], wall[:, 1]) if len(wall) else steps * np.nan)
+    return {
+        "frames": frames.mean(0),
+        "wall_time": np.mean(walls, axis=0),
+        "mean": values.mean(0),
+        "min": values.min(0),
+        "max": values.max(0),
+    }
+
+
 def plot_training_curves(run_dirs: dict[str, str | Path], out: str | Path, smooth: int = 5) -> Path:
     """Plot the CURVES of one or more runs (label -> run_dir) into a PNG."""
     plt = pyplot()

@@ -1,9 +1,11 @@
-"""Result tables in the layout of the paper's Table II / III, as CSV rows and Markdown."""
+"""Result tables in the layout of the paper's Table II / III, as CSV rows and Markdown, and the
+mean over seeds of a method's rows (with the spread of chosen metrics)."""
 
 from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 COLUMNS = (
@@ -29,15 +31,57 @@ METRICS = (
 )
 
 
-def write_csv(rows: list[dict], path: str | Path) -> Path:
+def write_csv(rows: list[dict], path: str | Path, columns: Sequence[str] = COLUMNS) -> Path:
+    """Write the ``columns`` of ``rows`` (default :data:`COLUMNS`) to a CSV file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w = csv.DictWriter(f, fieldnames=list(columns))
         w.writeheader()
         for r in rows:
-            w.writerow({k: r[k] for k in COLUMNS})
+            w.writerow({k: r[k] for k in columns})
     return path
+
+
+def read_csv(path: str | Path) -> list[dict]:
+    """Rows of a CSV that :func:`write_csv` wrote: method and scenario as text, every other
+    column a float ("nan" for a metric without a value)."""
+    with Path(path).open(newline="") as f:
+        return [
+            {k: v if k in ("method", "scenario") else float(v) for k, v in row.items()}
+            for row in csv.DictReader(f)
+        ]
+
+
+def mean_over_seeds(runs: Sequence[list[dict]], spread: Sequence[str] = ("success_rate",)):
+    """One method's rows of several seeds (one list of rows per seed) -> one row per scenario.
+
+    Each metric of :data:`COLUMNS` is the mean over the seeds that have a value for it (a seed
+    without a success has no reach time; nan when no seed has one), ``seeds`` is the number of
+    seeds, and each metric of ``spread`` gains ``<metric>_min`` and ``<metric>_max`` over seeds.
+    Every seed must have the same scenarios; the method is the first seed's.
+    """
+    if not runs:
+        raise ValueError("mean_over_seeds needs the rows of at least one seed")
+    scenarios = [r["scenario"] for r in runs[0]]
+    by_seed = [{r["scenario"]: r for r in rows} for rows in runs]
+    for i, rows in enumerate(by_seed):
+        if sorted(rows) != sorted(scenarios):
+            raise ValueError(
+                f"seed {i} has the scenarios {sorted(rows)}, seed 0 has {sorted(scenarios)}"
+            )
+    out = []
+    for scenario in scenarios:
+        seeds = [rows[scenario] for rows in by_seed]
+        row = {"method": runs[0][0]["method"], "scenario": scenario, "seeds": len(seeds)}
+        for key in COLUMNS[2:]:
+            values = [float(r[key]) for r in seeds if not math.isnan(float(r[key]))]
+            row[key] = sum(values) / len(values) if values else float("nan")
+            if key in spread:
+                row[f"{key}_min"] = min(values, default=float("nan"))
+                row[f"{key}_max"] = max(values, default=float("nan"))
+        out.append(row)
+    return out
 
 
 def _fmt(value: float, fmt: str) -> str:
@@ -48,22 +92,30 @@ def _fmt(value: float, fmt: str) -> str:
     )
 
 
-def markdown_table(rows: list[dict]) -> str:
+def markdown_table(rows: list[dict], metrics: Sequence[tuple] = METRICS) -> str:
     """Metric x method rows, scenario columns, plus an average column (Table II layout).
 
-    The average is '/' when a method has no success in some scenario (as in the paper).
+    The average is '/' when a method has no success in some scenario (as in the paper). A row of
+    several seeds (:func:`mean_over_seeds`) shows its mean with the min-max over seeds of each
+    metric that has them, "0.946 (0.930-0.962)". ``metrics`` picks and orders the rows of
+    :data:`METRICS`.
     """
     scenarios = list(dict.fromkeys(r["scenario"] for r in rows))
     methods = list(dict.fromkeys(r["method"] for r in rows))
     by = {(r["method"], r["scenario"]): r for r in rows}
     head = "| Metric | Method | " + " | ".join(s.capitalize() for s in scenarios) + " | Average |"
     lines = [head, "|" + "---|" * (len(scenarios) + 3)]
-    for key, label, fmt in METRICS:
+    for key, label, fmt in metrics:
         for i, m in enumerate(methods):
             vals = [by[(m, s)][key] if (m, s) in by else float("nan") for s in scenarios]
             scale = 1000.0 if key == "planning_time" else 1.0
             vals = [v * scale for v in vals]
             avg = float("nan") if any(math.isnan(v) for v in vals) else sum(vals) / len(vals)
             cells = [_fmt(v, fmt) for v in vals] + [_fmt(avg, fmt)]
+            for j, s in enumerate(scenarios):
+                r = by.get((m, s), {})
+                if r.get("seeds", 1) > 1 and f"{key}_min" in r and not math.isnan(vals[j]):
+                    low, high = (_fmt(r[f"{key}_{e}"] * scale, fmt) for e in ("min", "max"))
+                    cells[j] += f" ({low}-{high})"
             lines.append(f"| {label if i == 0 else ''} | {m} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -6,6 +6,14 @@ overrides given on the command line change anything; they are printed. An overri
 change the architecture, the method or the action pipeline is refused
 (:data:`afst_rl.training.run.FIXED_ON_RESUME`). ``hydra.run.dir=NEW`` continues the run in
 another folder instead.
+
+``resume=auto`` continues the run in the job's own folder (Hydra's output dir) when it holds a
+last.pt, exactly as ``resume=<that last.pt>`` would (the run's saved settings, the command-line
+overrides applied, checked and printed), and starts a fresh run there when it holds none. A run
+with nothing left to train (its decisions reached ``total_frames``, or its ``patience`` ran out)
+says so and returns at once. So a killed sweep, ``afst-train -m +experiment=reproduce ...``
+(which sets resume=auto), continues where it stopped when the same command is run again:
+finished jobs are skipped, the interrupted one resumes from its last.pt, the others start.
 """
 
 from __future__ import annotations
@@ -13,8 +21,21 @@ from __future__ import annotations
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+AUTO = "auto"  # resume=auto: continue the job folder's last.pt if there is one, else start
+
+
+def auto_resume(resume: str | None, run_dir: str | None) -> str | None:
+    """The checkpoint a run continues from: ``resume`` itself, or for ``resume=auto``
+    ``run_dir/last.pt`` when it exists and None (a fresh run) when it does not."""
+    if resume != AUTO:
+        return resume
+    if run_dir is None:
+        raise ValueError("resume=auto needs the run's folder (run_dir / hydra.run.dir)")
+    last = Path(run_dir) / "last.pt"
+    return str(last) if last.exists() else None
 
 
 def _override_name(override: str) -> str:
@@ -53,6 +74,9 @@ def explicit_settings(
         path = CONF_DIR / group / f"{option}.yaml"
         if option and path.is_file():
             names |= set(flat_settings(OmegaConf.to_container(OmegaConf.load(path)) or {}))
+    # not training settings: Hydra's own and a defaults list (of an +experiment= bundle), and
+    # resume, which the caller resolves
+    names = {n for n in names if n.split(".", 1)[0] not in ("hydra", "defaults", "resume")}
     values = {}
     for name in names:
         value = OmegaConf.select(cfg, name)
@@ -62,9 +86,26 @@ def explicit_settings(
     return dict(sorted(values.items()))
 
 
-def resumed_config(resume: str, changes: dict, run_dir: str):
+class Resumed(NamedTuple):
+    """A resumed run: its config, the saved config it continues, the checkpoint's counters and
+    the flat changes applied."""
+
+    config: object
+    saved: dict
+    counters: dict
+    changes: dict
+
+
+def resumed_config(
+    resume: str, changes: dict, run_dir: str, overrides: Sequence[str] | None = None
+) -> Resumed:
     """The config of the run that ``resume`` belongs to, continued in ``run_dir`` with the flat
-    ``changes`` applied (:func:`afst_rl.training.run.resume_settings`)."""
+    ``changes`` applied (:func:`afst_rl.training.run.resume_settings`).
+
+    With the command line's ``overrides``, a change that only a config group brought and the
+    run's trainer does not have (``+experiment=reproduce`` sets policy_iters, which an SDDQN run
+    lacks) is dropped, as on a fresh start; a ``key=value`` override of such a key stays an error.
+    """
     import json
 
     from afst_rl.training.run import load_resumable, resume_settings
@@ -78,6 +119,9 @@ def resumed_config(resume: str, changes: dict, run_dir: str):
     if saved is None:
         raise ValueError(f"'{path}' stores no config and has no config.json beside it")
     config_cls = config_class(saved.get("algorithm", "ppo"))
+    if overrides is not None:
+        keep = set(config_cls.__dataclass_fields__) | _override_keys(overrides)
+        changes = {k: v for k, v in changes.items() if k.split(".", 1)[0] in keep}
     foreign = sorted({k.split(".", 1)[0] for k in changes} - set(config_cls.__dataclass_fields__))
     if foreign:
         raise ValueError(
@@ -86,7 +130,7 @@ def resumed_config(resume: str, changes: dict, run_dir: str):
         )
     merged = resume_settings(saved, changes)
     merged.update(resume=str(path), run_dir=run_dir)
-    return config_cls.from_dict(merged), saved, ckpt.get("counters", {})
+    return Resumed(config_cls.from_dict(merged), saved, ckpt.get("counters", {}), changes)
 
 
 def resume_report(resume: str, run_dir: str, saved: dict, changes: dict, counters: dict) -> str:
@@ -122,7 +166,8 @@ def config_from_hydra(
     (``overrides``, e.g. ``method=sddqn policy_iters=5``), which would otherwise be ignored.
 
     With ``resume`` set, the config is the resumed run's own with only the command-line
-    ``overrides`` applied (:func:`resumed_config`; ``choices`` are Hydra's chosen group options).
+    ``overrides`` applied (:func:`resumed_config`; ``choices`` are Hydra's chosen group options);
+    ``resume=auto`` is that for ``run_dir/last.pt``, or a fresh run when there is none.
     """
     from omegaconf import OmegaConf
 
@@ -139,9 +184,10 @@ def config_from_hydra(
         raise ValueError(
             f"unknown training setting(s) {unknown}; see conf/train.yaml for the valid keys"
         )
-    if d.get("resume"):
+    d["resume"] = auto_resume(d.get("resume"), d.get("run_dir"))
+    if d["resume"]:
         changes = explicit_settings(cfg, overrides, choices or {})
-        return resumed_config(d["resume"], changes, d["run_dir"])[0]
+        return resumed_config(d["resume"], changes, d["run_dir"], overrides).config
     foreign = sorted((_override_keys(overrides) & set(d)) - set(config_cls.__dataclass_fields__))
     if foreign:
         raise ValueError(
@@ -156,7 +202,7 @@ def _resume_arguments(args: list[str]) -> list[str]:
     folder (the one holding its config.json), writing no new .hydra/ there."""
     resume = next((a.split("=", 1)[1] for a in args if a.startswith("resume=")), "")
     folder = Path(resume.strip("'\"")).parent
-    if resume in ("", "null") or any(a.startswith("hydra.run.dir=") for a in args):
+    if resume in ("", "null", AUTO) or any(a.startswith("hydra.run.dir=") for a in args):
         return args
     if not (folder / "config.json").is_file():
         return args  # not a run folder: config_from_hydra says so
@@ -169,6 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     from omegaconf import DictConfig
 
     from afst_rl.training.checkpoint import CheckpointError
+    from afst_rl.training.run import stop_reason
     from afst_rl.training.train import train
 
     if not CONF_DIR.is_dir():
@@ -186,17 +233,32 @@ def main(argv: list[str] | None = None) -> int:
         hydra_cfg = HydraConfig.get()
         run_dir, task = hydra_cfg.runtime.output_dir, hydra_cfg.overrides.task
         try:
-            if not cfg.get("resume"):
+            resume = auto_resume(cfg.get("resume"), run_dir)
+            if not resume:
+                if cfg.get("resume") == AUTO:
+                    print(
+                        f"afst-train: resume=auto: no last.pt in {run_dir}, a fresh run", flush=True
+                    )
                 tc = config_from_hydra(cfg, run_dir, task)
             else:
-                if not run_dir_given and not (Path(cfg.resume).parent / "config.json").is_file():
+                in_run_folder = (Path(resume).parent / "config.json").is_file()
+                if cfg.resume != AUTO and not run_dir_given and not in_run_folder:
                     raise ValueError(
-                        f"'{cfg.resume}' is not in a run folder (no config.json beside it); "
+                        f"'{resume}' is not in a run folder (no config.json beside it); "
                         "name the folder the continued run writes to: hydra.run.dir=runs/..."
                     )
                 changes = explicit_settings(cfg, task, hydra_cfg.runtime.choices)
-                tc, saved, counters = resumed_config(str(cfg.resume), changes, run_dir)
-                print(resume_report(tc.resume, run_dir, saved, changes, counters), flush=True)
+                tc, saved, counters, changes = resumed_config(resume, changes, run_dir, task)
+                done = stop_reason(tc, counters)
+                if done is None or cfg.resume != AUTO:  # a sweep's finished job: one line
+                    print(resume_report(tc.resume, run_dir, saved, changes, counters), flush=True)
+                if done is not None:
+                    print(
+                        f"afst-train: {resume} is finished ({done}); nothing to train "
+                        "(raise total_frames or patience to train on)",
+                        flush=True,
+                    )
+                    return
         except (ValueError, TypeError) as err:
             print(f"error: bad training config: {err}", file=sys.stderr)
             status["code"] = 2

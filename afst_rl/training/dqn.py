@@ -25,10 +25,12 @@ from afst_rl.training.logging import make_logger
 from afst_rl.training.run import (
     TrainConfig,
     end_epoch,
+    new_counters,
     positive_integers,
     progress_bar,
     run_record,
     start_run,
+    stop_reason,
 )
 
 
@@ -74,7 +76,7 @@ def train_dqn(cfg: DQNConfig) -> dict:
     explore = TensorDictSequential(qnet, greedy)
     buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.replay_size), batch_size=cfg.batch_size)
 
-    counters = {"epoch": 0, "frames": 0, "wall_time": 0.0, "best_success": -1.0}
+    counters = new_counters()
     if cfg.resume:
         ckpt = load_checkpoint(cfg.resume)
         load_state(qnet, ckpt["policy"], "Q", cfg.resume)
@@ -96,7 +98,7 @@ def train_dqn(cfg: DQNConfig) -> dict:
         )
 
     remaining = cfg.total_frames - counters["frames"]
-    if remaining <= 0:
+    if stop_reason(cfg, counters) is not None:
         return counters
     logger = make_logger(cfg.logger, run_dir)
     collector = make_collector(cfg, explore, remaining)

@@ -26,10 +26,12 @@ from afst_rl.training.logging import make_logger
 from afst_rl.training.run import (
     TrainConfig,
     end_epoch,
+    new_counters,
     positive_integers,
     progress_bar,
     run_record,
     start_run,
+    stop_reason,
 )
 
 # What the clipped objective and the value loss read from the batch.
@@ -192,7 +194,7 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
     policy_opt = torch.optim.Adam(actor.parameters(), lr=cfg.policy_lr)
     value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
 
-    counters = {"epoch": 0, "frames": 0, "wall_time": 0.0, "best_success": -1.0}
+    counters = new_counters()
     if cfg.resume:
         ckpt = load_checkpoint(cfg.resume)
         load_state(actor, ckpt["policy"], "policy", cfg.resume)
@@ -217,7 +219,7 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
         )
 
     remaining = cfg.total_frames - counters["frames"]
-    if remaining <= 0:
+    if stop_reason(cfg, counters) is not None:
         return counters
     logger = make_logger(cfg.logger, run_dir)
     collector = make_collector(cfg, actor, remaining)

@@ -1,6 +1,6 @@
 """What every trainer shares: the settings of a run, its folder and config.json, the record in
 its checkpoints, the progress bar, and the bookkeeping after each epoch (validation, best.pt,
-logging, periodic last.pt, the wall-time stop).
+logging, periodic last.pt, the stops: early stopping on validation SR and the wall-time limit).
 
 Each trainer's config (:class:`~afst_rl.training.ppo.PPOConfig`,
 :class:`~afst_rl.training.dqn.DQNConfig`) extends :class:`TrainConfig` with its own settings.
@@ -62,6 +62,7 @@ class TrainConfig:
     eval_every: int = 10  # epochs
     eval_episodes: int = 100
     eval_seed: int = 10_000
+    patience: int = 0  # stop after this many validations without a new best SR (0 = off)
     checkpoint_every: int = 5  # epochs
     logger: str = "csv"  # csv | tensorboard
     resume: str | None = None
@@ -156,6 +157,7 @@ SETTING_RULES: dict[str, tuple] = {
     "eval_every": _integer(1),
     "eval_episodes": _integer(1),
     "eval_seed": _integer(0),
+    "patience": _integer(0),  # 0 = no early stopping
     "checkpoint_every": _integer(1),
     "threads": _integer(0),
     "progress": _BOOL,
@@ -240,6 +242,10 @@ def start_run(cfg: TrainConfig) -> Path:
             f"{run_dir} already holds a run (last.pt): continue it with resume={run_dir / 'last.pt'}, "
             "or start the new run in another folder (hydra.run.dir=... / run_dir=...)"
         )
+    if not cfg.resume and (run_dir / "logs").is_dir():
+        # the scalars of an earlier start here that died before its first last.pt (a sweep
+        # rerun with resume=auto starts such a job afresh): the CSV logger would append to them
+        rewind_logs(run_dir, 0)
     (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     return run_dir
 
@@ -385,6 +391,28 @@ def progress_bar(cfg: TrainConfig, counters: dict) -> tqdm:
     )
 
 
+def new_counters() -> dict:
+    """The counters a fresh run starts from (saved in every checkpoint, restored on resume):
+    epochs, decisions, training wall time [s], best validation SR so far (-1 = none yet) and
+    validations since that best (for ``patience``)."""
+    return {"epoch": 0, "frames": 0, "wall_time": 0.0, "best_success": -1.0, "evals_since_best": 0}
+
+
+def stop_reason(cfg: TrainConfig, counters: dict) -> str | None:
+    """Why a run at ``counters`` has nothing left to train, or None: its decision budget is
+    spent, or (``patience`` > 0) its validation SR has gone ``patience`` evaluations without a
+    new best."""
+    if counters["frames"] >= cfg.total_frames:
+        return f"{counters['frames']} decisions trained, total_frames={cfg.total_frames}"
+    since = counters.get("evals_since_best", 0)
+    if cfg.patience and since >= cfg.patience:
+        return (
+            f"validation SR has not improved on its best {counters['best_success']:.3f} in "
+            f"{since} evaluations (patience={cfg.patience})"
+        )
+    return None
+
+
 def evaluate_validation(cfg: TrainConfig, policy) -> EvalSummary:
     """Success on the fixed sparse validation set (episodes 0..E-1 of seed ``eval_seed``)."""
     env = make_env(
@@ -410,8 +438,10 @@ def end_epoch(
     postfix: dict,
 ) -> bool:
     """Book-keeping after an epoch's update, shared by the PPO and SDDQN loops: validation (and
-    best.pt), scalar logging, progress bar and JSON line, periodic last.pt. ``metrics`` gains the
-    validation entries. Returns True when ``max_wall_time`` is used up."""
+    best.pt, and the count of validations without a new best), scalar logging, progress bar and
+    JSON line, periodic last.pt. ``metrics`` gains the validation entries. Returns True (and
+    prints why) when the run stops: ``patience`` validations without a new best SR, or
+    ``max_wall_time`` used up."""
     if counters["epoch"] % cfg.eval_every == 0:
         summary = evaluate_validation(cfg, policy)
         metrics.update(
@@ -421,7 +451,10 @@ def end_epoch(
         )
         if summary.success_rate > counters["best_success"]:
             counters["best_success"] = summary.success_rate
+            counters["evals_since_best"] = 0
             checkpoint("best.pt", {"validation": asdict_summary(summary)})
+        else:
+            counters["evals_since_best"] = counters.get("evals_since_best", 0) + 1
     for k, v in metrics.items():
         if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)):
             logger.log_scalar(k, v, step=counters["frames"])
@@ -432,7 +465,14 @@ def end_epoch(
         print(json.dumps({"epoch": counters["epoch"], **line}), flush=True)
     if counters["epoch"] % cfg.checkpoint_every == 0:
         checkpoint("last.pt")
-    return cfg.max_wall_time is not None and counters["wall_time"] >= cfg.max_wall_time
+    at = f"afst-train: stopping at epoch {counters['epoch']} ({counters['frames']} decisions)"
+    if cfg.patience and counters.get("evals_since_best", 0) >= cfg.patience:
+        print(f"{at}: {stop_reason(cfg, counters)}", flush=True)
+        return True
+    if cfg.max_wall_time is not None and counters["wall_time"] >= cfg.max_wall_time:
+        print(f"{at}: max_wall_time={cfg.max_wall_time} s used up", flush=True)
+        return True
+    return False
 
 
 def asdict_summary(summary: EvalSummary) -> dict:
