@@ -118,7 +118,7 @@ def test_first_500_episodes_valid(name):
     scenario = make_scenario(name)
     for ep in scenario.episodes(0, 500):
         grid = ep.grid_map
-        start, goal = ep.start[0], ep.goal
+        start, goal = ep.start[:2], ep.goal
         assert ep.start.shape == (3,) and goal.shape == (2,)
         assert -np.pi <= ep.start[2] <= np.pi
         assert grid.contains(start) and grid.contains(goal)
