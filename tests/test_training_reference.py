@@ -38,7 +38,10 @@ def _close(actual, expected, what: str) -> None:
 @pytest.mark.parametrize("name", ["ppo", "sddqn"])
 def test_two_epochs_match_the_recorded_run(name, tmp_path):
     got, want = record.run_reference(name, tmp_path), REFERENCE[name]
-    assert got["counters"] == want["counters"]
+    # counters added after the recording (evals_since_best: patience) start at 0
+    added = {k: got["counters"][k] for k in got["counters"].keys() - want["counters"].keys()}
+    assert added == {"evals_since_best": 0}
+    assert {k: got["counters"][k] for k in want["counters"]} == want["counters"]
     assert got["losses"].keys() == want["losses"].keys()
     for key, values in want["losses"].items():
         _close(got["losses"][key], values, f"{name} {key}")
