@@ -4,7 +4,7 @@
 
 Starts along the route: each episode of the scenario's stream (validation seed 10000 by default) keeps its map and goal;
 its start moves to the point a fraction f of the way along the shortest collision-free route
-(the cell path that keeps ``--clearance`` metres from obstacles), heading along the route. f = 0
+(the cell path that keeps to the middle of corridors), heading along the route. f = 0
 is the episode's own start (up to the heading); f near 1 leaves only the last stretch. The table
 says, per f, how often the policy arrives: where success jumps from 0 is where the trap is.
 
@@ -20,31 +20,47 @@ import argparse
 import math
 
 import numpy as np
+from skimage.graph import MCP_Geometric
 
 from afst_rl.episodes import run_episodes
 from afst_rl.evaluation.policies import load_learned
 from afst_rl.training.factory import make_env
 from afst_rl.world import Episode, Scenario, make_scenario
-from afst_rl.world.paths import shortest_path
 from afst_rl.world.scenarios import WALL, Spiral, _square_spiral
 
 
+def centre_route(grid, start_xy, goal_xy, radius: float) -> np.ndarray:
+    """Cell centres [K, 2] [m] of the 8-connected route from start to goal through cells with
+    clearance >= ``radius`` that costs 1 / clearance per metre: it keeps to the middle of
+    corridors instead of hugging their walls as the shortest path does."""
+    clearance = grid.clearance
+    costs = np.where(clearance >= radius, 1.0 / np.maximum(clearance, 1e-3), np.inf)
+    a = tuple(np.rint(grid.world_to_pixel(np.asarray(start_xy))).astype(int))
+    b = tuple(np.rint(grid.world_to_pixel(np.asarray(goal_xy))).astype(int))
+    mcp = MCP_Geometric(costs, fully_connected=True)
+    cumulative, _ = mcp.find_costs([a], [b])
+    if not np.isfinite(cumulative[b]):
+        raise ValueError(f"no route of clearance {radius} m from {start_xy} to {goal_xy}")
+    return grid.pixel_to_world(np.array(mcp.traceback(b), dtype=np.float64))
+
+
 class StartAlongRoute(Scenario):
-    """``base``'s episodes with the start moved ``fraction`` of the way along the route.
+    """``base``'s episodes with the start moved ``fraction`` of the way along the route
+    (:func:`centre_route`), heading along it.
 
     Args:
         base: the scenario whose maps and goals are kept.
-        fraction: position of the start along the route, in [0, 1).
-        clearance: the route keeps this distance from obstacles [m].
+        fraction: position of the start along the route, in [0, 1); 0 keeps the episode's own
+            start and heading.
     """
 
     name = "start_along_route"
 
-    def __init__(self, base: Scenario, fraction: float, clearance: float) -> None:
+    def __init__(self, base: Scenario, fraction: float) -> None:
         super().__init__(base.robot_radius, base.margin)
         if not 0.0 <= fraction < 1.0:
             raise ValueError(f"fraction must be in [0, 1), got {fraction}")
-        self.base, self.fraction, self.clearance = base, fraction, clearance
+        self.base, self.fraction = base, fraction
 
     @property
     def map_shape(self) -> tuple[int, int]:
@@ -52,17 +68,14 @@ class StartAlongRoute(Scenario):
 
     def episode(self, seed: int, index: int) -> Episode:
         ep = self.base.episode(seed, index)
-        route = shortest_path(ep.grid_map, ep.start[:2], ep.goal, self.clearance)
-        if route is None:  # the start cell is closer to a wall than the route allows
-            route = shortest_path(ep.grid_map, ep.start[:2], ep.goal, self._clear)
+        if self.fraction == 0.0:
+            return ep
+        route = centre_route(ep.grid_map, ep.start[:2], ep.goal, self._clear)
         steps = np.linalg.norm(np.diff(route, axis=0), axis=-1)
         along = np.concatenate([[0.0], np.cumsum(steps)])
-        k = int(np.searchsorted(along, self.fraction * along[-1]))
-        k = min(k, len(route) - 2)
+        k = min(int(np.searchsorted(along, self.fraction * along[-1])), len(route) - 2)
         ahead = route[min(k + 4, len(route) - 1)] - route[k]
         start = np.array([*route[k], math.atan2(ahead[1], ahead[0])])
-        if self.fraction == 0.0:
-            start = ep.start.copy()
         return Episode(ep.grid_map, start, ep.goal.copy(), index)
 
 
@@ -92,7 +105,6 @@ def main() -> None:
     p.add_argument("--fractions", type=float, nargs="+", default=[0, 0.2, 0.4, 0.6, 0.8, 0.9])
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--seed", type=int, default=10_000)
-    p.add_argument("--clearance", type=float, default=0.3, help="[m] of the route")
     p.add_argument("--pitches", type=float, nargs="+", default=[1.0, 1.1, 1.2, 1.3], help="[m]")
     p.add_argument("--sample", action="store_true", help="sampled policy instead of the mean")
     a = p.parse_args()
@@ -105,7 +117,7 @@ def main() -> None:
     print("| start at fraction of the route | SR | collisions | timeouts |")
     print("|---|---|---|---|")
     for f in a.fractions:
-        s = success(StartAlongRoute(base, f, a.clearance), loaded, a.episodes, a.seed, a.sample)
+        s = success(StartAlongRoute(base, f), loaded, a.episodes, a.seed, a.sample)
         print(f"| {f:.1f} | {s.success_rate:.3f} | {s.collision_rate:.3f} | {s.timeout_rate:.3f} |")
     if a.scenario != "spiral":
         return

@@ -20,11 +20,11 @@ def test_start_along_route_keeps_map_and_goal_and_shortens_the_way():
     base = make_scenario("spiral")
     for index in (0, 3):
         ep = base.episode(10000, index)
-        own = probe.StartAlongRoute(base, 0.0, 0.3).episode(10000, index)
+        own = probe.StartAlongRoute(base, 0.0).episode(10000, index)
         np.testing.assert_array_equal(own.start, ep.start)
         left = []
         for f in (0.0, 0.4, 0.8):
-            moved = probe.StartAlongRoute(base, f, 0.3).episode(10000, index)
+            moved = probe.StartAlongRoute(base, f).episode(10000, index)
             assert moved.grid_map is ep.grid_map
             np.testing.assert_array_equal(moved.goal, ep.goal)
             assert (
