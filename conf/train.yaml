@@ -34,6 +34,7 @@ entropy_coeff: 0.0
 max_grad_norm: 1.0
 normalize_advantage: true
 bootstrap_timeouts: true  # false: a timeout ends the return (no V(s') bootstrap), for the escape evidence
+potential_shaping: false  # true: approach reward as epsilon_a (d - gamma^tau d'), potential-based
 network:
   channels: [8, 16, 16]
   hidden: 128

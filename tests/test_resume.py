@@ -268,6 +268,7 @@ BAD_VALUES = {
     "entropy_coeff": -0.01,
     "normalize_advantage": "no",
     "bootstrap_timeouts": "no",
+    "potential_shaping": "yes",
     "replay_size": 0,
     "batch_size": 0,
     "updates_per_batch": -1,

@@ -18,8 +18,10 @@ import torch
 from torchrl.objectives import ClipPPOLoss
 
 from afst_rl import keys
+from afst_rl.envs import RewardSpec
 from afst_rl.modules import make_actor, make_value
 from afst_rl.objectives import ESTIMATORS, make_estimator
+from afst_rl.objectives.shaping import add_potential_shaping
 from afst_rl.training.checkpoint import load_checkpoint, load_state, save_checkpoint
 from afst_rl.training.collect import batch_stats, make_collector
 from afst_rl.training.logging import make_logger
@@ -67,6 +69,8 @@ class PPOConfig(TrainConfig):
     normalize_advantage: bool = True
     # False: a timeout (truncation) ends the return like an arrival or collision, V(s') = 0
     bootstrap_timeouts: bool = True
+    # True: the approach reward in its potential-based form epsilon_a (d - gamma^tau d')
+    potential_shaping: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -231,6 +235,8 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
         for data in collector:
             collected = time.perf_counter()
             stats = batch_stats(data)
+            if cfg.potential_shaping:
+                add_potential_shaping(data, cfg.gamma, RewardSpec.approach)
             data[keys.NEXT, keys.REWARD] = data[keys.NEXT, keys.REWARD] * cfg.reward_scale
             # EGAE over [envs, time]: the collector returns [N, T] (workers stacked on dim 0).
             data = data.reshape(-1, cfg.frames_per_batch // (cfg.num_envs * cfg.workers))

@@ -185,6 +185,7 @@ SETTING_RULES: dict[str, tuple] = {
     "entropy_coeff": _number(0, open_low=False),
     "normalize_advantage": _BOOL,
     "bootstrap_timeouts": _BOOL,
+    "potential_shaping": _BOOL,
     # DQNConfig
     "replay_size": _integer(1),
     "batch_size": _integer(1),
