@@ -23,7 +23,9 @@ import numpy as np
 from skimage.graph import MCP_Geometric
 
 from afst_rl.episodes import run_episodes
+from afst_rl.evaluation.durations import plot_duration_trajectories
 from afst_rl.evaluation.policies import load_learned
+from afst_rl.evaluation.render import outcome_text
 from afst_rl.training.factory import make_env
 from afst_rl.world import Episode, Scenario, make_scenario
 from afst_rl.world.scenarios import WALL, Spiral, _square_spiral
@@ -90,10 +92,13 @@ def spiral_of_pitch(pitch: float) -> Spiral:
 
 
 def success(scenario: Scenario, loaded, episodes: int, seed: int, sample: bool):
+    """EvalSummary of episodes 0..episodes-1 (the first one recorded with its path)."""
     env = make_env(
         scenario, num_envs=min(episodes, 100), seed=seed, action=loaded.action, track_return=False
     )
-    return run_episodes(env, loaded.policy, episodes, deterministic=not sample, sample_seed=seed)
+    return run_episodes(
+        env, loaded.policy, episodes, deterministic=not sample, record_paths=1, sample_seed=seed
+    )
 
 
 def main() -> None:
@@ -107,6 +112,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=10_000)
     p.add_argument("--pitches", type=float, nargs="+", default=[1.0, 1.1, 1.2, 1.3], help="[m]")
     p.add_argument("--sample", action="store_true", help="sampled policy instead of the mean")
+    p.add_argument("--figure", help="PNG: episode 0 from each start, points coloured by d")
     a = p.parse_args()
     loaded = load_learned(a.checkpoint)
     base = make_scenario(a.scenario)
@@ -116,9 +122,19 @@ def main() -> None:
     )
     print("| start at fraction of the route | SR | collisions | timeouts |")
     print("|---|---|---|---|")
+    panels = []
     for f in a.fractions:
-        s = success(StartAlongRoute(base, f), loaded, a.episodes, a.seed, a.sample)
+        scenario = StartAlongRoute(base, f)
+        s = success(scenario, loaded, a.episodes, a.seed, a.sample)
         print(f"| {f:.1f} | {s.success_rate:.3f} | {s.collision_rate:.3f} | {s.timeout_rate:.3f} |")
+        record = min(s.records, key=lambda r: r.index)  # episode 0, recorded with its path
+        title = f"start at {f:.0%}: {outcome_text(record.arrived, record.collided)}, "
+        title += f"{record.decisions} decisions"
+        panels.append(
+            {"episode": scenario.episode(a.seed, record.index), "record": record, "title": title}
+        )
+    if a.figure:
+        print(plot_duration_trajectories(panels, a.figure, max_tau=loaded.action.duration_cap))
     if a.scenario != "spiral":
         return
     print("\n| spiral pitch [m] | corridor [m] | SR | collisions | timeouts |")
