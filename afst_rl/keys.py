@@ -3,6 +3,7 @@
 # Observations the policy sees.
 LOCAL_MAP = "local_map"  # float [*, 1, 48, 48], egocentric occupancy levels (see sim.local_map)
 GOAL = "goal"  # float [*, 2], goal (x forward, y left) in the robot frame [m]
+TRAIL = "trail"  # float [*, 4], two breadcrumbs of the driven path in the robot frame [m]
 
 # SMDP bookkeeping emitted by the environment.
 DURATION = "duration"  # float [*, 1], executed time tau of the last decision [s]

@@ -40,6 +40,7 @@ network:
   hidden: 128
   goal_hidden: 64
   map_size: 48
+  trail: false  # true: also read the "trail" observation (breadcrumbs; not in the paper)
 
 hydra:
   run:

@@ -256,6 +256,7 @@ BAD_VALUES = {
     "network.hidden": 0,
     "network.goal_hidden": -8,
     "network.map_size": 0,
+    "network.trail": "yes",
     "init_loc": [math.nan, 0.0],
     "init_log_std": math.inf,
     "lmbda": 1.5,

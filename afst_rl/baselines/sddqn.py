@@ -16,7 +16,7 @@ from torchrl.modules import QValueActor
 from torchrl.objectives import DQNLoss, ValueEstimators
 
 from afst_rl import keys
-from afst_rl.modules.networks import NavigationNet, NetworkSpec
+from afst_rl.modules.networks import NavigationNet, NetworkSpec, observation_keys
 from afst_rl.objectives.egae import DURATION_KEY
 from afst_rl.transforms.action import PolicyAction
 
@@ -58,7 +58,7 @@ def make_qnet(spec: NetworkSpec | None = None, num_actions: int = 45) -> QValueA
     """Q(s, .) over the discrete actions, greedy action as one-hot ``action``."""
     net = NavigationNet(num_actions, spec)
     return QValueActor(
-        net, in_keys=[keys.LOCAL_MAP, keys.GOAL], spec=OneHot(num_actions), action_space="one_hot"
+        net, in_keys=observation_keys(spec), spec=OneHot(num_actions), action_space="one_hot"
     )
 
 

@@ -51,6 +51,12 @@ def load_decision_net(checkpoint: str | Path) -> DecisionNet:
             f"only Gaussian actors with action kinds {EXPORTABLE_KINDS} (afst, camdrl and the "
             "afst ablations) map an observation to (v, omega, d) in one network"
         )
+    if loaded.config.get("network", {}).get("trail", False):
+        raise CheckpointError(
+            f"checkpoint '{checkpoint}' reads the 'trail' observation (network.trail=true), "
+            "which the exported network and the Planner do not track yet; export a checkpoint "
+            "trained without it"
+        )
     heads = [
         m.module
         for m in loaded.policy.modules()

@@ -57,7 +57,8 @@ class NavigationEnv(EnvBase):
     Action (base env): float [N, 3] = (v [m/s], omega [rad/s], d [s]). Out-of-range actions are
     **clipped** to v in [0, v_m], |omega| <= omega_m, d in [0, max_duration]; NaN or inf raise.
 
-    Observations: ``local_map`` [N, 1, 48, 48], ``goal`` [N, 2] (robot frame), ``duration``
+    Observations: ``local_map`` [N, 1, 48, 48], ``goal`` [N, 2] (robot frame), ``trail`` [N, 4]
+    (two breadcrumbs of the driven path, robot frame; read by ``network.trail`` policies), ``duration``
     [N, 1], and per-robot episode information (pose, goal_world, collision, arrival,
     path_length, sim_time, decisions, episode).
 
@@ -81,6 +82,8 @@ class NavigationEnv(EnvBase):
         max_duration: largest accepted d [s]. Defaults to 4.0.
         scenario_kwargs: passed to the scenario constructor when ``scenario`` is a name.
     """
+
+    TRAIL_SPACING = 0.5  # [m] between the breadcrumbs of the "trail" observation
 
     batch_locked = True
     PREFETCH = 64  # episodes drawn and observed together, ahead of the resets that take them
@@ -153,6 +156,7 @@ class NavigationEnv(EnvBase):
             {
                 keys.LOCAL_MAP: Bounded(0.0, 1.0, shape=(n, 1, s, s)),
                 keys.GOAL: Unbounded(shape=(n, 2)),
+                keys.TRAIL: Unbounded(shape=(n, 4)),
                 keys.DURATION: Bounded(0.0, self.max_duration, shape=(n, 1)),
                 keys.POSE: Unbounded(shape=(n, 3)),
                 keys.GOAL_WORLD: Unbounded(shape=(n, 2)),
@@ -203,6 +207,7 @@ class NavigationEnv(EnvBase):
         self.episode_index = torch.zeros(n, dtype=torch.int64)
         self.local_map = torch.zeros(n, 1, self.rasterizer.size, self.rasterizer.size)
         self.goal_local = torch.zeros(n, 2)
+        self.trail_world = torch.zeros(n, 2, 2)  # [N, crumb, xy]: newest breadcrumb first [m]
         self.last_command = torch.zeros(n, 3)
         self.last_segments = torch.zeros(n, 1, 6)
 
@@ -244,6 +249,7 @@ class NavigationEnv(EnvBase):
         return {
             keys.LOCAL_MAP: self.local_map,
             keys.GOAL: self.goal_local,
+            keys.TRAIL: self._trail_local(),
             keys.DURATION: duration.unsqueeze(-1),
             keys.POSE: self.pose.clone(),
             keys.GOAL_WORLD: self.goal_world.clone(),
@@ -254,6 +260,22 @@ class NavigationEnv(EnvBase):
             keys.DECISIONS: self.decisions.unsqueeze(-1).clone(),
             keys.EPISODE: self.episode_index.unsqueeze(-1).clone(),
         }
+
+    def _trail_local(self) -> torch.Tensor:
+        """[N, 4]: the two breadcrumbs (newest first) in the robot frame (x forward, y left) [m]."""
+        rel = self.trail_world - self.pose[:, None, :2]
+        c, s = torch.cos(self.pose[:, 2:3]), torch.sin(self.pose[:, 2:3])
+        x, y = rel[..., 0], rel[..., 1]
+        return torch.stack([c * x + s * y, -s * x + c * y], dim=-1).reshape(-1, 4)
+
+    def _drop_breadcrumbs(self) -> None:
+        """A robot that has moved ``TRAIL_SPACING`` from its newest breadcrumb drops one where it
+        stands; the older one is forgotten. The newest lies 0-0.5 m behind, the other 0.5 m
+        further back along the driven path (with the default spacing)."""
+        xy = self.pose[:, :2]
+        moved = torch.linalg.vector_norm(xy - self.trail_world[:, 0], dim=-1) >= self.TRAIL_SPACING
+        shifted = torch.stack([xy, self.trail_world[:, 0]], dim=1)
+        self.trail_world = torch.where(moved[:, None, None], shifted, self.trail_world)
 
     # ------------------------------------------------------------------ episodes
     def _fetch(self, count: int) -> None:
@@ -329,6 +351,7 @@ class NavigationEnv(EnvBase):
             idx = mask.reshape(self.num_envs).nonzero().squeeze(-1)
         if idx.numel():
             self._load_episodes(idx)
+        self.trail_world[idx] = self.pose[idx, None, :2].expand(-1, 2, -1)
         self.path_length[idx] = 0.0
         self.sim_time[idx] = 0.0
         self.decisions[idx] = 0
@@ -379,6 +402,7 @@ class NavigationEnv(EnvBase):
             [self.pose, v[:, None], w[:, None], res.tau[:, None]], dim=-1
         )[:, None]
         self.pose = res.pose
+        self._drop_breadcrumbs()
         self.path_length = self.path_length + res.distance
         self.sim_time = self.sim_time + res.tau
         self.decisions = self.decisions + 1

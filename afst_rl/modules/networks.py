@@ -25,12 +25,15 @@ class NetworkSpec:
         hidden: width of the fused hidden layer. Defaults to 128.
         goal_hidden: width of the goal MLP. Defaults to 64.
         map_size: local map cells per side. Defaults to 48.
+        trail: also read the ``trail`` observation (two breadcrumbs of the driven path, a memory
+            of where the robot came from; not in the paper). Defaults to False.
     """
 
     channels: tuple[int, ...] = (8, 16, 16)
     hidden: int = 128
     goal_hidden: int = 64
     map_size: int = 48
+    trail: bool = False
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -44,6 +47,11 @@ class NetworkSpec:
         return cls(**d)
 
 
+def observation_keys(spec: NetworkSpec | None = None) -> list[str]:
+    """The observation keys a network of ``spec`` reads, in its forward's argument order."""
+    return [keys.LOCAL_MAP, keys.GOAL] + ([keys.TRAIL] if spec is not None and spec.trail else [])
+
+
 def goal_features(goal: torch.Tensor) -> torch.Tensor:
     """[..., 2] goal in the robot frame [m] -> [..., 5] (x/5, y/5, log(1 + dist), cos, sin of bearing)."""
     dist = torch.linalg.vector_norm(goal, dim=-1, keepdim=True)
@@ -52,7 +60,7 @@ def goal_features(goal: torch.Tensor) -> torch.Tensor:
 
 
 class NavigationNet(nn.Module):
-    """(local_map [B, 1, S, S], goal [B, 2]) -> [B, out_dim].
+    """(local_map [B, 1, S, S], goal [B, 2][, trail [B, 4]]) -> [B, out_dim].
 
     Conv layers (kernel 5/3/3, stride 2 each, ReLU) over the local map, an MLP over goal features,
     concatenated into a ReLU hidden layer and a linear head. The CNN runs in channels-last memory
@@ -69,18 +77,26 @@ class NavigationNet(nn.Module):
             layers += [nn.Conv2d(c_in, c, k, stride=2, padding=k // 2), nn.ReLU(inplace=True)]
             c_in, size = c, (size + 1) // 2
         self.cnn = nn.Sequential(*layers, nn.Flatten()).to(memory_format=torch.channels_last)
-        self.goal_mlp = nn.Sequential(nn.Linear(5, spec.goal_hidden), nn.ReLU())
+        self.trail = spec.trail
+        self.goal_mlp = nn.Sequential(nn.Linear(5 + 4 * spec.trail, spec.goal_hidden), nn.ReLU())
         self.fuse = nn.Sequential(
             nn.Linear(c_in * size * size + spec.goal_hidden, spec.hidden), nn.ReLU()
         )
         self.head = nn.Linear(spec.hidden, out_dim)
 
-    def forward(self, local_map: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, local_map: torch.Tensor, goal: torch.Tensor, trail: torch.Tensor | None = None
+    ) -> torch.Tensor:
         batch = local_map.shape[:-3]
         m = local_map.reshape(-1, *local_map.shape[-3:]).contiguous(
             memory_format=torch.channels_last
         )
-        z = torch.cat([self.cnn(m), self.goal_mlp(goal_features(goal.reshape(-1, 2)))], dim=-1)
+        g = goal_features(goal.reshape(-1, 2))
+        if self.trail:
+            if trail is None:
+                raise ValueError("this network reads the 'trail' observation (network.trail)")
+            g = torch.cat([g, trail.reshape(-1, 4) / 5.0], dim=-1)
+        z = torch.cat([self.cnn(m), self.goal_mlp(g)], dim=-1)
         return self.head(self.fuse(z)).reshape(*batch, -1)
 
 
@@ -105,7 +121,7 @@ def make_actor(
             net.head.bias.copy_(torch.as_tensor(init_loc, dtype=torch.float32))
     module = TensorDictModule(
         _WithScale(net, AddStateIndependentNormalScale(action_dim, init_value=init_log_std)),
-        in_keys=[keys.LOCAL_MAP, keys.GOAL],
+        in_keys=observation_keys(spec),
         out_keys=[keys.LOC, keys.SCALE],
     )
     return ProbabilisticActor(
@@ -123,12 +139,12 @@ class _WithScale(nn.Module):
         super().__init__()
         self.net, self.scale = net, scale
 
-    def forward(self, local_map: torch.Tensor, goal: torch.Tensor):
-        return self.scale(self.net(local_map, goal))
+    def forward(self, *observation: torch.Tensor):
+        return self.scale(self.net(*observation))
 
 
 def make_value(spec: NetworkSpec | None = None) -> ValueOperator:
     """State-value network V(s) of the same architecture, writing ``state_value``."""
     return ValueOperator(
-        NavigationNet(1, spec), in_keys=[keys.LOCAL_MAP, keys.GOAL], out_keys=[keys.STATE_VALUE]
+        NavigationNet(1, spec), in_keys=observation_keys(spec), out_keys=[keys.STATE_VALUE]
     )

@@ -40,6 +40,7 @@ from afst_rl.training.run import (
 UPDATE_KEYS = (
     keys.LOCAL_MAP,
     keys.GOAL,
+    keys.TRAIL,  # read only by network.trail policies; absent from GO-DWA's env
     keys.ACTION,
     keys.ACTION_LOG_PROB,
     "advantage",
@@ -242,7 +243,7 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
             data = data.reshape(-1, cfg.frames_per_batch // (cfg.num_envs * cfg.workers))
             estimate_advantage(data, value, advantage, cfg.bootstrap_timeouts)
             # Only what the losses read is indexed per minibatch (not the next observations).
-            batch = data.reshape(-1).select(*UPDATE_KEYS)
+            batch = data.reshape(-1).select(*UPDATE_KEYS, strict=False)
             advantaged = time.perf_counter()
             losses = update(batch, loss_module, policy_opt, value_opt, cfg)
             collector.update_policy_weights_()

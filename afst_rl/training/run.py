@@ -172,6 +172,7 @@ SETTING_RULES: dict[str, tuple] = {
     "network.hidden": _integer(1),
     "network.goal_hidden": _integer(1),
     "network.map_size": _integer(1),
+    "network.trail": _BOOL,
     # PPOConfig
     "init_loc": _optional(_list_of(_number())),
     "init_log_std": _number(),
