@@ -29,19 +29,27 @@ SCENARIOS = ("sparse", "dense", "spiral", "zigzag", "hybrid")
 
 
 def parse_row(text: str) -> dict:
-    """``label=path[,sample][,cap=S]`` -> dict(label, checkpoint, sample, cap)."""
-    if "=" not in text:
+    """``label=path[,sample][,cap=S]`` -> dict(label, checkpoint, sample, cap). The options are
+    read from the right, so a label may contain commas and "=" (a path may not contain ",")."""
+    head, options = text, []
+    while "," in head:
+        rest, option = head.rsplit(",", 1)
+        if option != "sample" and not option.startswith("cap="):
+            break
+        head, options = rest, [option, *options]
+    if "=" not in head:
         raise SystemExit(f"row {text!r}: expected label=checkpoint[,sample][,cap=SECONDS]")
-    head, *options = text.split(",")
     label, path = head.rsplit("=", 1)  # a label may itself contain "="
+    if "," in path:
+        raise SystemExit(
+            f"row {text!r}: unknown option {path.split(',', 1)[1]!r} (sample, cap=SECONDS)"
+        )
     row = {"label": label, "checkpoint": path, "sample": False, "cap": None}
     for option in options:
         if option == "sample":
             row["sample"] = True
-        elif option.startswith("cap="):
-            row["cap"] = float(option[4:])
         else:
-            raise SystemExit(f"row {text!r}: unknown option {option!r} (sample, cap=SECONDS)")
+            row["cap"] = float(option[4:])
     return row
 
 
