@@ -15,9 +15,12 @@ def pyplot():
     return plt
 
 
-def save_figure(fig, out: str | Path, dpi: int = 110) -> Path:
-    """Lay out ``fig``, write it to ``out`` (folders created), close it, return the path."""
-    fig.tight_layout()
+def save_figure(fig, out: str | Path, dpi: int = 110, tight: bool = True) -> Path:
+    """Lay out ``fig`` (``tight``: matplotlib's tight layout; off for a colorbar shared by
+    several axes, which it cannot place), write it to ``out`` (folders created), close it,
+    return the path."""
+    if tight:
+        fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)

@@ -41,8 +41,9 @@ from afst_rl.figures import pyplot, save_figure
 from afst_rl.training.checkpoint import load_checkpoint
 from afst_rl.training.run import flat_settings, stop_reason
 from afst_rl.training.train import config_from_dict
+from afst_rl.world import PAPER_SCENARIOS
 
-SCENARIOS = ("sparse", "dense", "spiral", "zigzag", "hybrid")
+SCENARIOS = PAPER_SCENARIOS
 UNSEEN = SCENARIOS[1:]  # every method trains on sparse only
 TEST_SEED = 100_000
 TRAIN = "afst-train -m +experiment=reproduce"

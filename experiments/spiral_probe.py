@@ -20,7 +20,6 @@ import argparse
 import math
 
 import numpy as np
-from skimage.graph import MCP_Geometric
 
 from afst_rl.episodes import run_episodes
 from afst_rl.evaluation.durations import plot_duration_trajectories
@@ -28,27 +27,13 @@ from afst_rl.evaluation.policies import load_learned
 from afst_rl.evaluation.render import outcome_text
 from afst_rl.training.factory import make_env
 from afst_rl.world import Episode, Scenario, make_scenario
+from afst_rl.world.paths import shortest_path
 from afst_rl.world.scenarios import WALL, Spiral, _square_spiral
-
-
-def centre_route(grid, start_xy, goal_xy, radius: float) -> np.ndarray:
-    """Cell centres [K, 2] [m] of the 8-connected route from start to goal through cells with
-    clearance >= ``radius`` that costs 1 / clearance per metre: it keeps to the middle of
-    corridors instead of hugging their walls as the shortest path does."""
-    clearance = grid.clearance
-    costs = np.where(clearance >= radius, 1.0 / np.maximum(clearance, 1e-3), np.inf)
-    a = tuple(np.rint(grid.world_to_pixel(np.asarray(start_xy))).astype(int))
-    b = tuple(np.rint(grid.world_to_pixel(np.asarray(goal_xy))).astype(int))
-    mcp = MCP_Geometric(costs, fully_connected=True)
-    cumulative, _ = mcp.find_costs([a], [b])
-    if not np.isfinite(cumulative[b]):
-        raise ValueError(f"no route of clearance {radius} m from {start_xy} to {goal_xy}")
-    return grid.pixel_to_world(np.array(mcp.traceback(b), dtype=np.float64))
 
 
 class StartAlongRoute(Scenario):
     """``base``'s episodes with the start moved ``fraction`` of the way along the route
-    (:func:`centre_route`), heading along it.
+    (the shortest path that keeps to the middle of corridors), heading along it.
 
     Args:
         base: the scenario whose maps and goals are kept.
@@ -72,7 +57,9 @@ class StartAlongRoute(Scenario):
         ep = self.base.episode(seed, index)
         if self.fraction == 0.0:
             return ep
-        route = centre_route(ep.grid_map, ep.start[:2], ep.goal, self._clear)
+        route = shortest_path(ep.grid_map, ep.start[:2], ep.goal, self._clear, keep_clear=True)
+        if route is None:
+            raise ValueError(f"episode {index}: no route of clearance {self._clear} m to its goal")
         steps = np.linalg.norm(np.diff(route, axis=0), axis=-1)
         along = np.concatenate([[0.0], np.cumsum(steps)])
         k = min(int(np.searchsorted(along, self.fraction * along[-1])), len(route) - 2)

@@ -12,24 +12,15 @@ experiments/ship_checkpoint.py with the same settings) unless --rerun; DWA is ev
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
 
 from afst_rl.evaluation.cli import compose_eval, evaluate_method
-from afst_rl.evaluation.tables import COLUMNS, markdown_table, write_csv
+from afst_rl.evaluation.tables import markdown_table, read_csv, write_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = "sparse,dense,spiral,zigzag,hybrid"
 TABLE2 = {"dwa": None, "camdrl": "camdrl", "go_dwa": "go_dwa", "sddqn": "sddqn", "afst": "afst"}
 TABLE3 = {f"afst-{a}": f"afst-{a}" for a in ("elu", "tp", "egae", "smdp")} | {"afst": "afst"}
-
-
-def read_rows(path: Path) -> list[dict]:
-    with path.open() as f:
-        rows = list(csv.DictReader(f))
-    return [
-        {k: (r[k] if k in ("method", "scenario") else float(r[k])) for k in COLUMNS} for r in rows
-    ]
 
 
 def main() -> None:
@@ -51,7 +42,7 @@ def main() -> None:
             else ROOT / "results" / f"{method}.eval.csv"
         )
         if cached.is_file() and not a.rerun:
-            rows += read_rows(cached)
+            rows += read_csv(cached)
             continue
         if ckpt is not None and not (ROOT / "checkpoints" / f"{ckpt}.pt").is_file():
             print(f"skip {method}: checkpoints/{ckpt}.pt not found")

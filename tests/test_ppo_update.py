@@ -16,7 +16,7 @@ from torchrl.objectives import ClipPPOLoss
 from afst_rl import keys
 from afst_rl.modules import NetworkSpec, make_actor, make_value
 from afst_rl.training.collect import contiguous_copy as _contiguous
-from afst_rl.training.ppo import UPDATE_KEYS, PPOConfig, make_loss, update
+from afst_rl.training.ppo import PPOConfig, make_loss, update, update_keys
 
 SPEC = NetworkSpec(channels=(4, 8, 8), hidden=32, goal_hidden=16)
 
@@ -94,7 +94,7 @@ def test_one_epoch_matches_the_previous_update_loop():
     policy_opt = torch.optim.Adam(actor.parameters(), lr=cfg.policy_lr)
     value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
     torch.manual_seed(11)
-    out = update(batch.select(*UPDATE_KEYS, strict=False), loss_module, policy_opt, value_opt, cfg)
+    out = update(batch.select(*update_keys(SPEC)), loss_module, policy_opt, value_opt, cfg)
 
     assert set(out) >= {"policy_loss", "value_loss", "grad_norm", "policy_s", "value_s"}
     for new, ref in ((actor, ref_actor), (value, ref_value)):

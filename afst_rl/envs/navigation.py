@@ -51,6 +51,14 @@ class RewardSpec:
     tau_tp: float = 0.4
 
 
+def to_robot_frame(xy: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+    """World points [..., 2] [m] -> the frame of robots at ``pose`` [..., 3] (x forward, y left)
+    [m]; ``pose`` broadcasts against the points."""
+    rel = xy - pose[..., :2]
+    c, s = torch.cos(pose[..., 2]), torch.sin(pose[..., 2])
+    return torch.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]], -1)
+
+
 class NavigationEnv(EnvBase):
     """Batched navigation environment, ``batch_size=[num_envs]``.
 
@@ -223,12 +231,7 @@ class NavigationEnv(EnvBase):
         """Local maps [M, 1, S, S] and robot-frame goals [M, 2] at poses [M, 3] in ``field``."""
         ranges = cast_rays(field, pose, self.angles, self.laser_range)
         local_map = self.rasterizer(ranges)
-        rel = goal - pose[:, :2]
-        c, s = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
-        goal_local = torch.stack(
-            [c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], dim=-1
-        )
-        return local_map, goal_local
+        return local_map, to_robot_frame(goal, pose)
 
     def _observe(self, idx: torch.Tensor | None = None) -> None:
         """Recompute local maps and relative goals of robots ``idx`` (all if None)."""
@@ -263,10 +266,7 @@ class NavigationEnv(EnvBase):
 
     def _trail_local(self) -> torch.Tensor:
         """[N, 4]: the two breadcrumbs (newest first) in the robot frame (x forward, y left) [m]."""
-        rel = self.trail_world - self.pose[:, None, :2]
-        c, s = torch.cos(self.pose[:, 2:3]), torch.sin(self.pose[:, 2:3])
-        x, y = rel[..., 0], rel[..., 1]
-        return torch.stack([c * x + s * y, -s * x + c * y], dim=-1).reshape(-1, 4)
+        return to_robot_frame(self.trail_world, self.pose[:, None]).reshape(-1, 4)
 
     def _drop_breadcrumbs(self) -> None:
         """A robot that has moved ``TRAIL_SPACING`` from its newest breadcrumb drops one where it

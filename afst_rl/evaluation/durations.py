@@ -116,8 +116,4 @@ def plot_duration_trajectories(panels: list[dict], out: str | Path, max_tau: flo
         ax.set_yticks([])
     if scatter is not None:
         fig.colorbar(scatter, ax=axes[0].tolist(), label="duration d [s]", shrink=0.8)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out, dpi=110, tight=False)

@@ -19,7 +19,8 @@ from torchrl.objectives import ClipPPOLoss
 
 from afst_rl import keys
 from afst_rl.envs import RewardSpec
-from afst_rl.modules import make_actor, make_value
+from afst_rl.modules import NetworkSpec, make_actor, make_value
+from afst_rl.modules.networks import observation_keys
 from afst_rl.objectives import ESTIMATORS, make_estimator
 from afst_rl.objectives.shaping import add_potential_shaping
 from afst_rl.training.checkpoint import load_checkpoint, load_state, save_checkpoint
@@ -36,16 +37,14 @@ from afst_rl.training.run import (
     stop_reason,
 )
 
-# What the clipped objective and the value loss read from the batch.
-UPDATE_KEYS = (
-    keys.LOCAL_MAP,
-    keys.GOAL,
-    keys.TRAIL,  # read only by network.trail policies; absent from GO-DWA's env
-    keys.ACTION,
-    keys.ACTION_LOG_PROB,
-    "advantage",
-    "value_target",
-)
+# What the clipped objective and the value loss read from the batch, besides the observations
+# the networks read (observation_keys of the network spec).
+LOSS_KEYS = (keys.ACTION, keys.ACTION_LOG_PROB, "advantage", "value_target")
+
+
+def update_keys(spec: NetworkSpec) -> tuple[str, ...]:
+    """The keys the PPO update reads from a batch: the networks' observations and LOSS_KEYS."""
+    return (*observation_keys(spec), *LOSS_KEYS)
 
 
 @dataclass
@@ -150,7 +149,7 @@ def update(batch, loss_module: ClipPPOLoss, policy_opt, value_opt, cfg: PPOConfi
     networks are separate, so the order changes nothing but the random permutations).
 
     Args:
-        batch: TensorDict [B] with at least :data:`UPDATE_KEYS`.
+        batch: TensorDict [B] with at least :func:`update_keys` of the networks' spec.
         loss_module: ClipPPOLoss over the actor and the value network.
         policy_opt, value_opt: their optimisers.
         cfg: iterations, minibatch size and gradient clipping.
@@ -243,7 +242,7 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
             data = data.reshape(-1, cfg.frames_per_batch // (cfg.num_envs * cfg.workers))
             estimate_advantage(data, value, advantage, cfg.bootstrap_timeouts)
             # Only what the losses read is indexed per minibatch (not the next observations).
-            batch = data.reshape(-1).select(*UPDATE_KEYS, strict=False)
+            batch = data.reshape(-1).select(*update_keys(cfg.network))
             advantaged = time.perf_counter()
             losses = update(batch, loss_module, policy_opt, value_opt, cfg)
             collector.update_policy_weights_()

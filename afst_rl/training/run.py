@@ -406,7 +406,13 @@ def stop_reason(cfg: TrainConfig, counters: dict) -> str | None:
     new best."""
     if counters["frames"] >= cfg.total_frames:
         return f"{counters['frames']} decisions trained, total_frames={cfg.total_frames}"
-    since = counters.get("evals_since_best", 0)
+    return patience_spent(cfg, counters)
+
+
+def patience_spent(cfg: TrainConfig, counters: dict) -> str | None:
+    """Why ``patience`` stops the run (its validation SR has gone ``patience`` evaluations
+    without a new best), or None (patience off, or not spent)."""
+    since = counters.get("evals_since_best", 0)  # absent from checkpoints older than patience
     if cfg.patience and since >= cfg.patience:
         return (
             f"validation SR has not improved on its best {counters['best_success']:.3f} in "
@@ -456,7 +462,7 @@ def end_epoch(
             counters["evals_since_best"] = 0
             checkpoint("best.pt", {"validation": asdict_summary(summary)})
         else:
-            counters["evals_since_best"] = counters.get("evals_since_best", 0) + 1
+            counters["evals_since_best"] += 1
     for k, v in metrics.items():
         if isinstance(v, (int, float)) and not (isinstance(v, float) and math.isnan(v)):
             logger.log_scalar(k, v, step=counters["frames"])
@@ -468,8 +474,9 @@ def end_epoch(
     if counters["epoch"] % cfg.checkpoint_every == 0:
         checkpoint("last.pt")
     at = f"afst-train: stopping at epoch {counters['epoch']} ({counters['frames']} decisions)"
-    if cfg.patience and counters.get("evals_since_best", 0) >= cfg.patience:
-        print(f"{at}: {stop_reason(cfg, counters)}", flush=True)
+    reason = patience_spent(cfg, counters)
+    if reason is not None:
+        print(f"{at}: {reason}", flush=True)
         return True
     if cfg.max_wall_time is not None and counters["wall_time"] >= cfg.max_wall_time:
         print(f"{at}: max_wall_time={cfg.max_wall_time} s used up", flush=True)

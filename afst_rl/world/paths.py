@@ -21,11 +21,19 @@ def _cell(grid: GridMap, xy: np.ndarray) -> tuple[int, int]:
 
 
 def shortest_path(
-    grid: GridMap, start_xy: np.ndarray, goal_xy: np.ndarray, radius: float
+    grid: GridMap,
+    start_xy: np.ndarray,
+    goal_xy: np.ndarray,
+    radius: float,
+    keep_clear: bool = False,
 ) -> np.ndarray | None:
     """Cell centres [K, 2] (world x, y [m]) of the shortest 8-connected path from the start's
-    cell to the goal's cell through cells with clearance >= ``radius``; None if there is none."""
-    costs = np.where(grid.inflated_free(radius), 1.0, np.inf)
+    cell to the goal's cell through cells with clearance >= ``radius``; None if there is none.
+    ``keep_clear``: each cell costs 1 / its clearance [1/m] instead of 1, so the path keeps to
+    the middle of corridors instead of hugging their walls."""
+    free = grid.inflated_free(radius)
+    step = 1.0 / np.maximum(grid.clearance, 1e-3) if keep_clear else 1.0
+    costs = np.where(free, step, np.inf)
     a, b = _cell(grid, start_xy), _cell(grid, goal_xy)
     if not (np.isfinite(costs[a]) and np.isfinite(costs[b])):
         return None

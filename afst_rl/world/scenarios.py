@@ -318,13 +318,18 @@ class _DrawnScenario(Scenario):
         img = np.zeros(self.map_shape, np.uint8)
         t = int(round(WALL / RESOLUTION))
         img[:t, :] = img[-t:, :] = img[:, :t] = img[:, -t:] = 1
-        h = WALL / 2
-        for x0, y0, x1, y1 in self.walls:
-            self._box(img, min(x0, x1) - h, min(y0, y1) - h, max(x0, x1) + h, max(y0, y1) + h)
+        self._draw_walls(img, self.walls)
         for box in self.boxes:
             self._box(img, *box)
         img.flags.writeable = False
         return img
+
+    def _draw_walls(self, img: np.ndarray, walls) -> None:
+        """Draw WALL-thick walls along axis-parallel centreline segments (x0, y0, x1, y1) [m],
+        each extended by half a wall at both ends."""
+        h = WALL / 2
+        for x0, y0, x1, y1 in walls:
+            self._box(img, min(x0, x1) - h, min(y0, y1) - h, max(x0, x1) + h, max(y0, y1) + h)
 
     def _random_obstacles(self, img: np.ndarray, rng: np.random.Generator) -> None:
         """Draw ``obstacles`` rotated rectangles (70 %) or discs with sides in ``obstacle_size``
@@ -524,27 +529,21 @@ class Enclosure(_DrawnScenario):
         return img
 
     def _draw_ring(self, img: np.ndarray, ring, rng: np.random.Generator) -> None:
-        """One box of WALL-thick walls with a ``door`` gap at a random place of a random side."""
+        """One box of walls with a ``door`` gap at a random place of a random side."""
         x0, y0, x1, y1 = ring
         h = WALL / 2
         side = self.door_sides[rng.choice(len(self.door_sides), p=self.door_odds)]
-        # walls as (fixed coordinate, from, to, vertical?) along the box's four sides
-        sides = {
-            "left": (x0, y0, y1, True),
-            "right": (x1, y0, y1, True),
-            "bottom": (y0, x0, x1, False),
-            "top": (y1, x0, x1, False),
-        }
-        for name, (c, a, b, vertical) in sides.items():
-            spans = [(a - h, b + h)]
-            if name == side:  # leave the door: a gap of ``door`` metres away from the corners
-                lo = rng.uniform(a + h + 0.2, b - h - 0.2 - self.door)
-                spans = [(a - h, lo), (lo + self.door, b + h)]
-            for s0, s1 in spans:
-                if vertical:
-                    self._box(img, c - h, s0, c + h, s1)
-                else:
-                    self._box(img, s0, c - h, s1, c + h)
+        corners = {"left": (x0, y0, x0, y1), "right": (x1, y0, x1, y1)}
+        corners |= {"bottom": (x0, y0, x1, y0), "top": (x0, y1, x1, y1)}
+        walls = [c for name, c in corners.items() if name != side]
+        ax, ay, bx, by = corners[side]
+        vertical = ax == bx
+        a, b = (ay, by) if vertical else (ax, bx)
+        # the door: a gap of ``door`` metres between the wall surfaces, clear of the corners
+        lo = rng.uniform(a + h + 0.2, b - h - 0.2 - self.door)
+        for s0, s1 in ((a, lo - h), (lo + self.door + h, b)):
+            walls.append((ax, s0, ax, s1) if vertical else (s0, ay, s1, ay))
+        self._draw_walls(img, walls)
 
 
 class Nested(Enclosure):
