@@ -6,7 +6,8 @@ Starts along the route: each episode of the scenario's stream (validation seed 1
 its start moves to the point a fraction f of the way along the shortest collision-free route
 (the cell path that keeps to the middle of corridors), heading along the route. f = 0
 is the episode's own start (up to the heading); f near 1 leaves only the last stretch. The table
-says, per f, how often the policy arrives: where success jumps from 0 is where the trap is.
+says, per f, how often the policy arrives: where success jumps from 0 is where the trap is,
+and how much of the timed-out episodes it spends turning on the spot.
 
 Corridor width: the same episodes on spirals of wider pitch (the scenario's is 1 m between
 wall centrelines, 0.75 m corridors; the start and goal regions stay), to separate "cannot
@@ -79,13 +80,28 @@ def spiral_of_pitch(pitch: float) -> Spiral:
 
 
 def success(scenario: Scenario, loaded, episodes: int, seed: int, sample: bool):
-    """EvalSummary of episodes 0..episodes-1 (the first one recorded with its path)."""
+    """EvalSummary of episodes 0..episodes-1, each recorded with its path and commands."""
     env = make_env(
         scenario, num_envs=min(episodes, 100), seed=seed, action=loaded.action, track_return=False
     )
     return run_episodes(
-        env, loaded.policy, episodes, deterministic=not sample, record_paths=1, sample_seed=seed
+        env,
+        loaded.policy,
+        episodes,
+        deterministic=not sample,
+        record_paths=episodes,
+        sample_seed=seed,
     )
+
+
+def turning_in_place(records) -> str:
+    """Median over the timed-out episodes of the share of their decisions that turn on the
+    spot (v < 0.02 m/s, |omega| > 0.85 rad/s, near the 0.9 limit); '-' without timeouts."""
+    commands = [np.asarray(r.commands) for r in records if r.timeout and r.commands is not None]
+    shares = [
+        float(np.mean((c[:, 0] < 0.02) & (np.abs(c[:, 1]) > 0.85))) for c in commands if len(c)
+    ]
+    return f"{np.median(shares):.0%}" if shares else "-"
 
 
 def main() -> None:
@@ -107,13 +123,19 @@ def main() -> None:
         f"{a.checkpoint}, {a.scenario}, {'sampled' if a.sample else 'mean'} policy, "
         f"seed {a.seed}, {a.episodes} episodes per start\n"
     )
-    print("| start at fraction of the route | SR | collisions | timeouts |")
-    print("|---|---|---|---|")
+    print(
+        "| start at fraction of the route | SR | collisions | timeouts | "
+        "decisions turning in place, timeouts (median) |"
+    )
+    print("|---|---|---|---|---|")
     panels = []
     for f in a.fractions:
         scenario = StartAlongRoute(base, f)
         s = success(scenario, loaded, a.episodes, a.seed, a.sample)
-        print(f"| {f:.1f} | {s.success_rate:.3f} | {s.collision_rate:.3f} | {s.timeout_rate:.3f} |")
+        print(
+            f"| {f:.1f} | {s.success_rate:.3f} | {s.collision_rate:.3f} | {s.timeout_rate:.3f} | "
+            f"{turning_in_place(s.records)} |"
+        )
         record = min(s.records, key=lambda r: r.index)  # episode 0, recorded with its path
         title = f"start at {f:.0%}: {outcome_text(record.arrived, record.collided)}, "
         title += f"{record.decisions} decisions"
