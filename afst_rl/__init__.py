@@ -4,12 +4,10 @@ Reference: Chen et al., "Reinforcement Learning for Robot Navigation with Adapti
 Simulation Time (AFST) in a Semi-Markov Model".
 """
 
-import os
+from afst_rl import wait_policy
 
-# OpenMP threads that spin while they wait steal the cores from a second job (an eval beside a
-# training run) and slow both several-fold; passive waiting keeps each within about 2x. It must
-# be set before torch loads its OpenMP runtime, so it lives here, ahead of any torch import.
-# Collector worker processes inherit it. Set OMP_WAIT_POLICY yourself to override.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# Spin when the cores are free, wait passively beside another job; libgomp reads the policy when
+# torch loads it, so this runs ahead of any torch import (afst_rl/wait_policy.py).
+wait_policy.choose()
 
 __version__ = "0.1.0"

@@ -7,6 +7,8 @@ import sys
 
 import torch
 
+from afst_rl import wait_policy
+
 
 def available_cores() -> int:
     """Cores this process may run on (its CPU affinity, which containers and taskset narrow)."""
@@ -38,5 +40,9 @@ def configure_threads(requested: int = 0, workers: int = 1, who: str = "afst_rl"
     threads = resolve_threads(requested, workers)
     torch.set_num_threads(threads)
     how = "threads= option" if requested else f"{available_cores()} cores / {workers} process(es)"
-    print(f"{who}: {threads} torch thread(s) per process ({how})", file=sys.stderr, flush=True)
+    print(
+        f"{who}: {threads} torch thread(s) per process ({how}); {wait_policy.describe()}",
+        file=sys.stderr,
+        flush=True,
+    )
     return threads

@@ -1,0 +1,70 @@
+"""The OpenMP wait policy chosen at import: spin on free cores, passive beside another task."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+
+from afst_rl import wait_policy
+
+
+def test_decide():
+    assert wait_policy.decide(0)[0] == "ACTIVE"
+    assert wait_policy.decide(1) == ("PASSIVE", "1 other task(s) were running at start-up")
+    assert wait_policy.decide(3)[0] == "PASSIVE"
+    assert wait_policy.decide(None)[0] == "PASSIVE"  # unknown: the safe choice
+
+
+def test_choose_keeps_a_policy_already_set(monkeypatch):
+    monkeypatch.setattr(wait_policy, "other_running_tasks", lambda: 0)
+    env = {"OMP_WAIT_POLICY": "PASSIVE"}
+    assert wait_policy.choose(env) == "PASSIVE"
+    assert env["OMP_WAIT_POLICY"] == "PASSIVE"
+    assert "OpenMP threads wait passively (OMP_WAIT_POLICY was set)" == wait_policy.describe(env)
+
+
+def test_choose_sets_from_the_running_tasks(monkeypatch):
+    for others, policy, word in ((0, "ACTIVE", "spin"), (2, "PASSIVE", "wait passively")):
+        monkeypatch.setattr(wait_policy, "other_running_tasks", lambda n=others: n)
+        env: dict[str, str] = {}
+        assert wait_policy.choose(env) == policy
+        assert env["OMP_WAIT_POLICY"] == policy
+        assert wait_policy.describe(env).startswith(f"OpenMP threads {word} (")
+
+
+def test_other_running_tasks_sees_a_busy_process():
+    """A child spinning on the CPU is counted; /proc/stat's count excludes the reader itself."""
+    if wait_policy.other_running_tasks(samples=1) is None:  # pragma: no cover - not Linux
+        return
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.3)
+        seen = max(wait_policy.other_running_tasks(samples=5) for _ in range(3))
+    finally:
+        busy.kill()
+        busy.wait()
+    assert seen >= 1
+
+
+def test_import_sets_the_policy_for_torch():
+    """A fresh interpreter importing afst_rl has a policy set before torch loads libgomp."""
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    out = subprocess.run(
+        [sys.executable, "-c", "import os, afst_rl, torch; print(os.environ['OMP_WAIT_POLICY'])"],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip() in ("ACTIVE", "PASSIVE")
+    env["OMP_WAIT_POLICY"] = "PASSIVE"
+    out = subprocess.run(
+        [sys.executable, "-c", "import os, afst_rl; print(os.environ['OMP_WAIT_POLICY'])"],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert out.stdout.strip() == "PASSIVE"
