@@ -48,23 +48,16 @@ def test_other_running_tasks_sees_a_busy_process():
     assert seen >= 1
 
 
+def _policy_in_fresh_interpreter(env: dict[str, str]) -> str:
+    code = "import os, afst_rl, torch; print(os.environ['OMP_WAIT_POLICY'])"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    return out.stdout.strip()
+
+
 def test_import_sets_the_policy_for_torch():
     """A fresh interpreter importing afst_rl has a policy set before torch loads libgomp."""
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-    out = subprocess.run(
-        [sys.executable, "-c", "import os, afst_rl, torch; print(os.environ['OMP_WAIT_POLICY'])"],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    assert out.stdout.strip() in ("ACTIVE", "PASSIVE")
-    env["OMP_WAIT_POLICY"] = "PASSIVE"
-    out = subprocess.run(
-        [sys.executable, "-c", "import os, afst_rl; print(os.environ['OMP_WAIT_POLICY'])"],
-        env=env,
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    assert out.stdout.strip() == "PASSIVE"
+    assert _policy_in_fresh_interpreter(env) in ("ACTIVE", "PASSIVE")
+    assert _policy_in_fresh_interpreter({**env, "OMP_WAIT_POLICY": "PASSIVE"}) == "PASSIVE"
