@@ -61,3 +61,32 @@ def test_import_sets_the_policy_for_torch():
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
     assert _policy_in_fresh_interpreter(env) in ("ACTIVE", "PASSIVE")
     assert _policy_in_fresh_interpreter({**env, "OMP_WAIT_POLICY": "PASSIVE"}) == "PASSIVE"
+
+
+def test_worker_processes_on_the_command_line_wait_passively(monkeypatch):
+    requested = wait_policy.worker_processes_requested
+    assert requested(["seed=0", "collector=multisync"]) == "collector=multisync"
+    assert requested(["+collector=ray"]) == "+collector=ray"
+    assert requested(["collector=sync,multisync"]) == "collector=sync,multisync"  # a sweep
+    assert requested(["workers=3"]) == "workers=3"
+    assert requested(["workers=1", "collector=sync", "seed=2", "-m"]) is None
+    assert requested(["workers=x", "threads=4"]) is None
+    monkeypatch.setattr(wait_policy, "other_running_tasks", lambda: 0)  # free cores
+    env: dict[str, str] = {}
+    assert wait_policy.choose(env, argv=["collector=multisync"]) == "PASSIVE"
+    assert "(collector worker processes (collector=multisync))" in wait_policy.describe(env)
+
+
+def test_trainer_warns_when_spinning_beside_its_workers(tmp_path, monkeypatch, capsys):
+    from tiny_runs import tiny_config
+
+    from afst_rl.training.run import start_run
+
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    start_run(tiny_config(tmp_path / "two", workers=2))
+    assert "OMP_WAIT_POLICY=PASSIVE" in capsys.readouterr().err
+    start_run(tiny_config(tmp_path / "one"))
+    assert "warning" not in capsys.readouterr().err
+    monkeypatch.setenv("OMP_WAIT_POLICY", "PASSIVE")
+    start_run(tiny_config(tmp_path / "passive", workers=2))
+    assert "warning" not in capsys.readouterr().err

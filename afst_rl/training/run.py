@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from tqdm import tqdm
 
+from afst_rl import wait_policy
 from afst_rl.cpu import configure_threads
 from afst_rl.envs.navigation import MODES
 from afst_rl.episodes import EvalSummary, run_episodes
@@ -235,6 +237,14 @@ def start_run(cfg: TrainConfig) -> Path:
     # The learner and any collector workers take turns (synchronous collection), so each may
     # use every core; an explicit threads= applies to all of them.
     configure_threads(cfg.threads, who="afst-train")
+    if cfg.workers > 1 and wait_policy.spins():
+        print(
+            f"afst-train: warning: OpenMP threads spin, so the learner's idle threads take cores "
+            f"from the {cfg.workers} collector workers; run with OMP_WAIT_POLICY=PASSIVE (a "
+            "workers= set in a config file, not on the command line, is not seen at import)",
+            file=sys.stderr,
+            flush=True,
+        )
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     for stray in remove_stray_temporaries(run_dir):
