@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
-import pytest
+# The suite starts subprocesses and collector workers beside its own threads, which must not
+# spin meanwhile; set before afst_rl (and torch) load (afst_rl/wait_policy.py).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from afst_rl.training.cli import main as train_main
+import pytest  # noqa: E402
+
+from afst_rl.training.cli import main as train_main  # noqa: E402
 
 
 @pytest.fixture

@@ -13,6 +13,7 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from afst_rl import keys
 from afst_rl.cpu import resolve_threads
 from afst_rl.training.factory import make_env
+from afst_rl.wait_policy import spawns_workers
 
 if TYPE_CHECKING:
     from afst_rl.training.run import TrainConfig
@@ -38,7 +39,7 @@ def make_collector(cfg: TrainConfig, actor, total_frames: int):
         total_frames=total_frames,
         auto_register_policy_transforms=False,
     )
-    if cfg.collector == "sync" or (cfg.collector == "multisync" and cfg.workers == 1):
+    if not spawns_workers(cfg.collector, cfg.workers):
         return Collector(_env_factory(cfg, 0)(), actor, **common)
     factories = [_env_factory(cfg, w) for w in range(cfg.workers)]
     if cfg.collector == "multisync":

@@ -237,11 +237,11 @@ def start_run(cfg: TrainConfig) -> Path:
     # The learner and any collector workers take turns (synchronous collection), so each may
     # use every core; an explicit threads= applies to all of them.
     configure_threads(cfg.threads, who="afst-train")
-    if cfg.workers > 1 and wait_policy.spins():
+    if wait_policy.spins() and wait_policy.spawns_workers(cfg.collector, cfg.workers):
         print(
-            f"afst-train: warning: OpenMP threads spin, so the learner's idle threads take cores "
-            f"from the {cfg.workers} collector workers; run with OMP_WAIT_POLICY=PASSIVE (a "
-            "workers= set in a config file, not on the command line, is not seen at import)",
+            "afst-train: warning: OpenMP threads spin, so the learner's idle threads take cores "
+            f"from its {cfg.workers} collector workers; run with OMP_WAIT_POLICY=PASSIVE (a "
+            "collector chosen in a config file or a resumed run's config is not seen at import)",
             file=sys.stderr,
             flush=True,
         )
