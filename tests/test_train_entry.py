@@ -17,7 +17,7 @@ from afst_rl.training.ppo import PPOConfig
 from afst_rl.training.train import config_from_dict
 
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "checkpoints"
-SHIPPED = sorted(CHECKPOINTS.glob("*.pt"))
+SHIPPED = sorted(CHECKPOINTS.rglob("*.pt"))  # checkpoints/reproduce/ too
 
 
 def compose(*overrides: str):
@@ -59,7 +59,7 @@ def test_configs_round_trip_and_reject_the_wrong_algorithm():
 
 
 @pytest.mark.skipif(not SHIPPED, reason="no shipped checkpoints")
-@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.relative_to(CHECKPOINTS).as_posix())
 def test_shipped_checkpoints_parse_and_load(path):
     stored = json.loads(path.with_suffix(".config.json").read_text())
     cfg = config_from_dict(stored)
