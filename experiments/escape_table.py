@@ -23,9 +23,9 @@ from afst_rl.evaluation.durations import split_durations
 from afst_rl.evaluation.policies import load_learned
 from afst_rl.training.checkpoint import load_checkpoint
 from afst_rl.training.factory import make_env
-from afst_rl.world import make_scenario
+from afst_rl.world import PAPER_SCENARIOS, make_scenario
 
-SCENARIOS = ("sparse", "dense", "spiral", "zigzag", "hybrid")
+SCENARIOS = PAPER_SCENARIOS
 
 
 def parse_row(text: str) -> dict:

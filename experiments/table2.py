@@ -16,9 +16,10 @@ from pathlib import Path
 
 from afst_rl.evaluation.cli import compose_eval, evaluate_method
 from afst_rl.evaluation.tables import markdown_table, read_csv, write_csv
+from afst_rl.world import PAPER_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = "sparse,dense,spiral,zigzag,hybrid"
+SCENARIOS = ",".join(PAPER_SCENARIOS)
 TABLE2 = {"dwa": None, "camdrl": "camdrl", "go_dwa": "go_dwa", "sddqn": "sddqn", "afst": "afst"}
 TABLE3 = {f"afst-{a}": f"afst-{a}" for a in ("elu", "tp", "egae", "smdp")} | {"afst": "afst"}
 
