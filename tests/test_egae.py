@@ -204,3 +204,58 @@ def test_trainer_advantage_timeout_bootstrap(bootstrap):
     estimate_advantage(other, net, make_estimator("egae", None, 0.975, 0.95), not bootstrap)
     differs = (other["advantage"] - data["advantage"]).abs().squeeze(-1) > 1e-6
     assert differs[0, 6] and differs[1, 3] and not differs[0, 7:].any() and not differs[2].any()
+
+
+class CountingValue(TensorDictModule):
+    """``value_net`` that records how many rows each call evaluates."""
+
+    def __init__(self, seed: int = 0) -> None:
+        torch.manual_seed(seed)
+        super().__init__(nn.Linear(OBS, 1), in_keys=["obs"], out_keys=[keys.STATE_VALUE])
+        self.rows: list[int] = []
+
+    def forward(self, td, *args, **kwargs):
+        self.rows.append(td.numel())
+        return super().forward(td, *args, **kwargs)
+
+
+def test_next_state_value_reuses_state_value_inside_trajectories():
+    """V(s') equals a full pass over the next observations, and the network only sees the last
+    column and the steps that end an episode (their s' is not the next step's s)."""
+    from afst_rl.training.ppo import next_state_value
+
+    data, net = batch(5), CountingValue(2)
+    with torch.no_grad():
+        net(data)
+        full = net(data[keys.NEXT].select("obs").clone())[keys.STATE_VALUE]
+        net.rows.clear()
+        next_state_value(data, net)
+    torch.testing.assert_close(data[keys.NEXT, keys.STATE_VALUE], full, rtol=0, atol=1e-6)
+    done = data[keys.NEXT, keys.DONE].squeeze(-1)
+    assert net.rows == [B + int(done[:, :-1].sum())] == [B + 4]
+
+
+def test_collector_batches_chain_next_observation_to_observation(tmp_path):
+    """The invariant the reuse relies on, on a real collector batch: next obs at t is obs at t+1
+    unless the step ended an episode; and V(s') by reuse equals V of every next observation."""
+    from tiny_runs import tiny_config
+
+    from afst_rl.modules.networks import observation_keys
+    from afst_rl.training.collect import make_collector
+    from afst_rl.training.ppo import build_networks, next_state_value
+
+    cfg = tiny_config(tmp_path, frames_per_batch=8 * 40, total_frames=8 * 40)
+    actor, value = build_networks(cfg)
+    collector = make_collector(cfg, actor, cfg.total_frames)
+    data = next(iter(collector)).reshape(cfg.num_envs, -1)
+    collector.shutdown()
+    done = data[keys.NEXT, keys.DONE].squeeze(-1)[:, :-1]
+    assert done.any() and not done.all()
+    for key in observation_keys(cfg.network):
+        nxt, obs = data[keys.NEXT, key][:, :-1], data[key][:, 1:]
+        assert torch.equal(nxt[~done], obs[~done]), key
+    with torch.no_grad():
+        value(data)
+        full = value(data[keys.NEXT].clone())[keys.STATE_VALUE]
+        next_state_value(data, value)
+    torch.testing.assert_close(data[keys.NEXT, keys.STATE_VALUE], full, rtol=1e-5, atol=1e-6)

@@ -94,8 +94,25 @@ def estimate_advantage(data, value, advantage, bootstrap_timeouts: bool = True) 
         data[keys.NEXT, keys.TERMINATED] = data[keys.NEXT, keys.DONE].clone()
     with torch.no_grad():
         value(data)
-        value(data[keys.NEXT])
+        next_state_value(data, value)
         advantage(data)
+
+
+def next_state_value(data, value) -> None:
+    """Write V(s') as ``("next", "state_value")`` of the [N, T] ``data``, reusing V(s).
+
+    Inside a trajectory s'_t is s_{t+1}, so V(s'_t) = V(s_{t+1}) is read from ``state_value``.
+    The network runs only where that does not hold: the last column (s' is outside the batch)
+    and steps that end an episode (s' is the final observation, s_{t+1} the reset after it).
+    """
+    fresh = data[keys.NEXT, keys.DONE].squeeze(-1).clone()  # [N, T]
+    fresh[:, -1] = True
+    state_value = data[keys.STATE_VALUE]
+    next_value = torch.empty_like(state_value)
+    next_value[:, :-1] = state_value[:, 1:]
+    ends = data[keys.NEXT][fresh].select(*value.in_keys)  # [K], K = N + episode ends
+    next_value[fresh] = value(ends)[keys.STATE_VALUE]
+    data[keys.NEXT, keys.STATE_VALUE] = next_value
 
 
 def build_networks(cfg: PPOConfig):
