@@ -3,6 +3,7 @@ errors), the evaluation runner's reproducibility, result tables, and one slow le
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import math
@@ -22,6 +23,7 @@ from afst_rl.evaluation.cli import main as eval_main
 from afst_rl.evaluation.policies import load_learned
 from afst_rl.evaluation.tables import COLUMNS, markdown_table, write_csv
 from afst_rl.modules import NetworkSpec
+from afst_rl.modules.networks import observation_keys
 from afst_rl.objectives import EGAE, SMDPTD0, make_estimator
 from afst_rl.training import checkpoint as ckpt_mod
 from afst_rl.training import ppo
@@ -33,6 +35,7 @@ from afst_rl.training.checkpoint import (
 )
 from afst_rl.training.cli import CONF_DIR, config_from_hydra
 from afst_rl.training.cli import main as train_main
+from afst_rl.training.collect import make_collector
 from afst_rl.training.factory import ActionConfig, make_env
 from afst_rl.training.logging import make_logger
 from afst_rl.training.ppo import PPOConfig as TrainConfig
@@ -649,3 +652,34 @@ def test_short_training_improves_success(tmp_path):
     after = evaluate_validation(cfg, trained)
     assert after.episodes == before.episodes == 50
     assert after.success_rate > before.success_rate + 0.25, (before, after)
+
+
+def test_multisync_workers_take_new_weights_only_when_published(tmp_path):
+    """Worker policies follow the learner's weights at update_policy_weights_() and not before:
+    an in-place change of the learner's weights without publishing leaves the workers' actions
+    (their Gaussian ``loc``) those of the old weights."""
+    cfg = tiny_config(tmp_path, collector="multisync", workers=2, num_envs=4, frames_per_batch=64)
+    actor, _ = build_networks(cfg)
+    obs_keys = observation_keys(cfg.network)
+
+    def loc_of(policy, data):
+        with torch.no_grad():
+            return policy(data.select(*obs_keys).clone())[keys.LOC]
+
+    collector = make_collector(cfg, actor, 64 * 3)
+    try:
+        batches = iter(collector)
+        first = next(batches)
+        old = copy.deepcopy(actor)
+        assert torch.allclose(first[keys.LOC], loc_of(old, first), atol=1e-5)
+        with torch.no_grad():
+            for p in actor.parameters():
+                p.add_(0.1)
+        unpublished = next(batches)
+        assert torch.allclose(unpublished[keys.LOC], loc_of(old, unpublished), atol=1e-5)
+        assert not torch.allclose(unpublished[keys.LOC], loc_of(actor, unpublished), atol=1e-3)
+        collector.update_policy_weights_()
+        published = next(batches)
+        assert torch.allclose(published[keys.LOC], loc_of(actor, published), atol=1e-5)
+    finally:
+        collector.shutdown()

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import torch
 from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.weight_update import SharedMemWeightSyncScheme
 
 from afst_rl import keys
 from afst_rl.cpu import resolve_threads
@@ -52,6 +53,10 @@ def make_collector(cfg: TrainConfig, actor, total_frames: int):
             cat_results=0,
             num_threads=torch.get_num_threads(),
             num_sub_threads=resolve_threads(cfg.threads, cfg.workers),
+            # Workers keep a private copy of the weights and take the learner's new ones only at
+            # update_policy_weights_(), so no policy call reads a half-updated network (torchrl's
+            # default becomes atomic in v0.16; it is set here so that the behaviour does not move).
+            weight_sync_schemes={"policy": SharedMemWeightSyncScheme(atomic=True)},
             **common,
         )
     return RayCollection(cfg, factories, actor, **common)
