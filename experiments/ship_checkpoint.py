@@ -1,10 +1,13 @@
-"""Ship a trained policy: checkpoints/<name>.pt beside its resolved config and evaluation result.
+"""Ship a trained policy: checkpoints/<name>.pt beside its resolved config, training log and
+evaluation result.
 
     .venv/bin/python experiments/ship_checkpoint.py runs/afst/none/seed0/best.pt afst
     .venv/bin/python experiments/ship_checkpoint.py runs/camdrl/best.pt camdrl --scenarios sparse
 
-Writes checkpoints/<name>.pt (atomically), checkpoints/<name>.config.json and
-checkpoints/<name>.eval.md / .eval.csv (afst-eval on the test stream, seed 100000).
+Writes checkpoints/<name>.pt (atomically), checkpoints/<name>.config.json,
+checkpoints/<name>.train.jsonl (the run's logged scalars, one JSON line per logged step, when the
+checkpoint's folder has CSV logs) and checkpoints/<name>.eval.md / .eval.csv (afst-eval on the
+test stream, seed 100000; ``--no-eval`` keeps an evaluation shipped before).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import json
 from pathlib import Path
 
 from afst_rl.evaluation.cli import compose_eval, evaluate_method
+from afst_rl.evaluation.curves import training_log
 from afst_rl.evaluation.tables import markdown_table, write_csv
 from afst_rl.training.checkpoint import load_checkpoint, save_checkpoint
 
@@ -29,6 +33,9 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=500)
     p.add_argument("--scenarios", default="sparse,dense,spiral,zigzag,hybrid")
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument(
+        "--no-eval", action="store_true", help="skip the evaluation (keep the shipped one)"
+    )
     a = p.parse_args()
     ckpt = load_checkpoint(a.source)
     out = ROOT / "checkpoints"
@@ -36,6 +43,13 @@ def main() -> None:
         out / f"{a.name}.pt", {k: v for k, v in ckpt.items() if k != "version"}
     )
     (out / f"{a.name}.config.json").write_text(json.dumps(ckpt["config"], indent=2) + "\n")
+    log = training_log(Path(a.source).parent)
+    if log:
+        lines = "".join(json.dumps(row) + "\n" for row in log)
+        (out / f"{a.name}.train.jsonl").write_text(lines)
+        print(f"wrote {out / f'{a.name}.train.jsonl'}: {len(log)} logged steps")
+    if a.no_eval:
+        return
     cfg = ckpt["config"]
     method = (
         cfg["method"]

@@ -17,7 +17,7 @@ import pytest
 from tiny_runs import TINY_ARGS, tiny_config
 
 from afst_rl.episodes import EvalSummary
-from afst_rl.evaluation.curves import seed_mean_curve
+from afst_rl.evaluation.curves import seed_mean_curve, training_log
 from afst_rl.evaluation.tables import COLUMNS, markdown_table, mean_over_seeds, write_csv
 from afst_rl.training import ppo
 from afst_rl.training.checkpoint import load_checkpoint
@@ -257,6 +257,20 @@ def test_seed_mean_curve_cuts_to_the_shortest_run(tmp_path):
     np.testing.assert_allclose(curve["wall_time"], [200, 300])
 
 
+def test_training_log_merges_the_scalars_by_decision_count(tmp_path):
+    """One row per logged step with every scalar logged there; validation only where it ran."""
+    logs = tmp_path / "logs" / "train" / "scalars"
+    logs.mkdir(parents=True)
+    np.savetxt(logs / "success_rate.csv", [[64, 0.25], [128, 0.5], [192, 0.75]], delimiter=",")
+    np.savetxt(logs / "val_success_rate.csv", [[128, 0.9]], delimiter=",")
+    assert training_log(tmp_path) == [
+        {"frames": 64, "success_rate": 0.25},
+        {"frames": 128, "success_rate": 0.5, "val_success_rate": 0.9},
+        {"frames": 192, "success_rate": 0.75},
+    ]
+    assert training_log(tmp_path / "no_run") == []
+
+
 # ------------------------------------------------------------------------------ the script
 def _rows(method: str, srs, **kw) -> list[dict]:
     scenarios = ("sparse", "dense", "spiral", "zigzag", "hybrid")
@@ -438,3 +452,15 @@ def test_claims_with_missing_runs_are_not_checked(reproduce):
     assert verdicts["C2"] == verdicts["C5"] == verdicts["C6"] == "holds"
     c1 = reproduce.check_claims(tables)[0]
     assert c1["ours"] == "missing: GO-DWA"
+
+
+def test_the_shipped_runs_rebuild_the_committed_tables(tmp_path, reproduce):
+    """The README's "from shipped runs" command: results/reproduce/runs (in the repository, not
+    ignored) gives results/reproduce's three tables again, value for value."""
+    shipped = SCRIPT.parents[1] / "results" / "reproduce"
+    assert (shipped / "runs" / "seed=0" / "eval.csv").is_file()
+    (tmp_path / "dwa.eval.csv").write_bytes((shipped / "dwa.eval.csv").read_bytes())
+    argv = ["--runs", str(shipped / "runs"), "--out", str(tmp_path), "--threads", "1"]
+    assert reproduce.main(argv) == 0
+    for table in ("table2.csv", "table3.csv", "tau_sweep.csv"):
+        assert (tmp_path / table).read_text() == (shipped / table).read_text(), table

@@ -25,6 +25,18 @@ def read_scalar(run_dir: str | Path, name: str) -> np.ndarray:
     return data[:, :2]
 
 
+def training_log(run_dir: str | Path) -> list[dict]:
+    """Every logged scalar of a run merged by decision count: one dict per logged step,
+    ``{"frames": decisions, <scalar>: value, ...}``, in step order (validation scalars only on
+    the steps that validated). Empty if the run has no CSV logs."""
+    scalars = Path(run_dir) / "logs" / "train" / "scalars"
+    rows: dict[int, dict] = {}
+    for path in sorted(scalars.glob("*.csv")):
+        for step, value in read_scalar(run_dir, path.stem):
+            rows.setdefault(int(step), {"frames": int(step)})[path.stem] = float(value)
+    return [rows[step] for step in sorted(rows)]
+
+
 def seed_mean_curve(run_dirs, name: str = "val_success_rate") -> dict[str, np.ndarray]:
     """A logged scalar averaged over runs (seeds) at each of its logged points, the runs cut to
     the shortest: ``frames`` (decisions, mean over runs), ``wall_time`` (training wall time [s]
