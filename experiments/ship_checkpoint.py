@@ -20,6 +20,7 @@ from afst_rl.evaluation.cli import compose_eval, evaluate_method
 from afst_rl.evaluation.curves import training_log
 from afst_rl.evaluation.tables import markdown_table, write_csv
 from afst_rl.training.checkpoint import load_checkpoint, save_checkpoint
+from afst_rl.world import PAPER_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,7 +32,7 @@ def main() -> None:
     p.add_argument("source", help="a run's checkpoint (best.pt or last.pt)")
     p.add_argument("name", help="shipped name, e.g. afst, camdrl, sddqn")
     p.add_argument("--episodes", type=int, default=500)
-    p.add_argument("--scenarios", default="sparse,dense,spiral,zigzag,hybrid")
+    p.add_argument("--scenarios", default=",".join(PAPER_SCENARIOS))
     p.add_argument("--threads", type=int, default=1)
     p.add_argument(
         "--no-eval", action="store_true", help="skip the evaluation (keep the shipped one)"

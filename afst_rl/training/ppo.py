@@ -110,7 +110,7 @@ def next_state_value(data, value) -> None:
     state_value = data[keys.STATE_VALUE]
     next_value = torch.empty_like(state_value)
     next_value[:, :-1] = state_value[:, 1:]
-    ends = data[keys.NEXT][fresh].select(*value.in_keys)  # [K], K = N + episode ends
+    ends = data[keys.NEXT].select(*value.in_keys)[fresh]  # [K], K = N + episode ends
     next_value[fresh] = value(ends)[keys.STATE_VALUE]
     data[keys.NEXT, keys.STATE_VALUE] = next_value
 
