@@ -115,3 +115,35 @@ def test_sddqn_trains_through_the_cli(tmp_path):
 
     loaded = make_policy("sddqn", str(tmp_path / "last.pt"))
     assert loaded.action.kind == "discrete"
+
+
+def test_sddqn_resume_restores_the_target_network_and_the_optimizer(tmp_path, cli):
+    """One resumed batch that is too small to train on (the replay buffer starts empty, and
+    updates wait for 4 x batch_size transitions) leaves the Q and target networks and the
+    optimizer exactly as checkpointed. The target differs from the Q network after the soft
+    updates, so a resume that copied the Q weights into it would fail here."""
+    args = [
+        "method=sddqn",
+        "num_envs=8",
+        "frames_per_batch=64",
+        "batch_size=32",  # updates start at 128 transitions
+        "updates_per_batch=2",
+        "eval_every=1000",
+        "progress=false",
+        f"hydra.run.dir={tmp_path}",
+    ]
+    rc, _, err = cli(*args, "total_frames=256")
+    assert rc == 0, err
+    before = torch.load(tmp_path / "last.pt", weights_only=True)
+    target, online = before["q_target"], before["policy"]
+    assert set(target) == set(online)
+    assert any(not torch.equal(target[k], online[k]) for k in target)  # soft updates moved it
+    rc, out, err = cli(f"resume={tmp_path / 'last.pt'}", "total_frames=320")
+    assert rc == 0, err
+    assert "resuming" in out
+    after = torch.load(tmp_path / "last.pt", weights_only=True)
+    assert after["counters"]["frames"] == 320
+    for k in target:
+        assert torch.equal(after["q_target"][k], target[k]), k
+        assert torch.equal(after["policy"][k], online[k]), k
+    assert after["q_opt"]["state"][0]["step"] == before["q_opt"]["state"][0]["step"]

@@ -368,3 +368,30 @@ def test_local_map_from_cast_rays():
     levels = LocalMapRasterizer(90)(ranges)[0, 0]
     assert torch.all(levels[11, 20:28] == HIT)
     assert torch.all(levels[12:23, 20:28] == FREE)
+
+
+def test_local_map_equals_a_per_cell_loop():
+    """Random scans: every cell's level follows the module docstring's rule, cell by cell."""
+    raster = LocalMapRasterizer(90, robot_radius=RADIUS)
+    ranges = (torch.rand(3, 90, generator=torch.Generator().manual_seed(0)) * 3.3).clamp(max=3.0)
+    levels = raster(ranges)[:, 0].numpy()
+    forward, left, cell = cell_geometry()
+    for i in range(3):
+        for row in range(48):
+            for col in range(48):
+                rho = math.hypot(forward[row, col], left[row, col])
+                bearing = math.atan2(left[row, col], forward[row, col])
+                if rho <= RADIUS:
+                    want = FOOTPRINT
+                elif abs(bearing) > math.pi / 2 or rho > 3.0 + cell:
+                    want = UNKNOWN
+                else:
+                    beam = min(int((bearing + math.pi / 2) // (math.pi / 90)), 89)
+                    r = float(ranges[i, beam])
+                    if rho - r < -cell / 2:
+                        want = FREE
+                    elif rho - r <= cell / 2 and r < 3.0 - 1e-6:
+                        want = HIT
+                    else:
+                        want = UNKNOWN
+                assert levels[i, row, col] == pytest.approx(want), (i, row, col)

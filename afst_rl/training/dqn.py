@@ -1,7 +1,10 @@
 """SDDQN training: epsilon-greedy collection -> replay buffer -> semi-Markov double-DQN updates.
 
 Same run folder, collector, logs and checkpoints as PPO (:mod:`afst_rl.training.run`); its own
-config, :class:`DQNConfig`.
+config, :class:`DQNConfig`. A checkpoint holds the Q and target networks, the optimizer and the
+counters (epsilon follows the decisions); a resume starts with an empty replay buffer, since
+50,000 transitions of two local maps each are about 1 GB, and collects ``4 x batch_size``
+transitions before its first update.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
+from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.modules import EGreedyModule
@@ -76,11 +80,14 @@ def train_dqn(cfg: DQNConfig) -> dict:
     explore = TensorDictSequential(qnet, greedy)
     buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.replay_size), batch_size=cfg.batch_size)
 
+    qnet_params = loss_module.value_network_params
     counters = new_counters()
     if cfg.resume:
         ckpt = load_checkpoint(cfg.resume)
         load_state(qnet, ckpt["policy"], "Q", cfg.resume)
-        loss_module.target_value_network_params.update_(loss_module.value_network_params.data)
+        target = ckpt.get("q_target")  # checkpoints before it was saved: the online weights
+        target = TensorDict(target).unflatten_keys(".") if target else qnet_params.data
+        loss_module.target_value_network_params.data.update_(target)
         optimizer.load_state_dict(ckpt["q_opt"])
         counters.update(ckpt["counters"])
         greedy.step(counters["frames"])
@@ -92,6 +99,9 @@ def train_dqn(cfg: DQNConfig) -> dict:
                 **run_record(cfg),
                 "policy": qnet.state_dict(),
                 "q_opt": optimizer.state_dict(),
+                "q_target": loss_module.target_value_network_params.data.flatten_keys(
+                    "."
+                ).to_dict(),
                 "counters": dict(counters),
                 **(extra or {}),
             },
