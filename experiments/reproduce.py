@@ -331,20 +331,30 @@ def _missing(table, labels) -> list[str]:
     return [label for label in labels if not all(s in table.get(label, {}) for s in SCENARIOS)]
 
 
+def _partial(holds: bool, text: str, missing: list[str]) -> tuple[bool | None, str]:
+    """The verdict of a claim about every run of a table when some runs are missing: a fail
+    among the present runs stands (no missing run can undo it), a hold is not checked yet."""
+    if not missing:
+        return holds, text
+    if holds:
+        return None, f"missing: {', '.join(missing)}; so far {text}"
+    return False, f"{text} ({', '.join(missing)} missing, which cannot undo the fail)"
+
+
 def claim_c1(t2):
     """AFST has the highest SR in every scenario (ties count as highest)."""
-    if missing := _missing(t2, TABLE2):
+    missing = _missing(t2, TABLE2)
+    others = [m for m in TABLE2 if m != "AFST" and m not in missing]
+    if "AFST" in missing or not others:
         return None, f"missing: {', '.join(missing)}"
     parts, holds = [], True
     for scenario in SCENARIOS:
         afst = t2["AFST"][scenario]["success_rate"]
-        other = max(
-            (m for m in TABLE2 if m != "AFST"), key=lambda m: t2[m][scenario]["success_rate"]
-        )
+        other = max(others, key=lambda m: t2[m][scenario]["success_rate"])
         best = t2[other][scenario]["success_rate"]
         holds &= afst >= best
         parts.append(f"{scenario} {afst:.3f} vs {best:.3f} ({other})")
-    return holds, "AFST vs the best other: " + "; ".join(parts)
+    return _partial(holds, "AFST vs the best other: " + "; ".join(parts), missing)
 
 
 def claim_c2(t2):
@@ -360,12 +370,14 @@ def claim_c2(t2):
 
 def claim_c3(t3):
     """Every ablation has a lower average SR than AFST."""
-    if missing := _missing(t3, TABLE3):
+    missing = _missing(t3, TABLE3)
+    present = [m for m in ABLATIONS.values() if m not in missing]
+    if "AFST" in missing or not present:
         return None, f"missing: {', '.join(missing)}"
     afst = _mean(_sr(t3, "AFST"))
-    averages = {m: _mean(_sr(t3, m)) for m in ABLATIONS.values()}
+    averages = {m: _mean(_sr(t3, m)) for m in present}
     text = f"average SR: AFST {afst:.3f}; " + ", ".join(f"{m} {v:.3f}" for m, v in averages.items())
-    return all(v < afst for v in averages.values()), text
+    return _partial(all(v < afst for v in averages.values()), text, missing)
 
 
 def claim_c4(sweep):

@@ -451,7 +451,23 @@ def test_claims_with_missing_runs_are_not_checked(reproduce):
     assert verdicts["C1"] == verdicts["C3"] == verdicts["C4"] == "not checked"
     assert verdicts["C2"] == verdicts["C5"] == verdicts["C6"] == "holds"
     c1 = reproduce.check_claims(tables)[0]
-    assert c1["ours"] == "missing: GO-DWA"
+    assert c1["ours"].startswith("missing: GO-DWA; so far AFST vs the best other: sparse 0.950")
+
+
+def test_a_claim_about_every_run_fails_on_the_present_runs_alone(reproduce):
+    """C1 and C3 are about every method or ablation: one counterexample among the present runs
+    is a fail that no missing run can undo; a hold waits for the missing runs."""
+    t2 = {k: v for k, v in GOOD_T2.items() if k != "GO-DWA"}
+    t2["DWA"] = [0.5, 0.99, 0, 0, 0]  # above AFST on dense
+    t3 = {k: v for k, v in GOOD_T3.items() if k not in ("-EGAE", "-ELU")}
+    t3["-SMDP"] = [0.99] * 5  # above AFST on average
+    claims = reproduce.check_claims(_tables(reproduce, t2, t3, {}, **FAST))
+    c1, _, c3 = claims[:3]
+    assert c1["verdict"] == c3["verdict"] == "fails"
+    assert "dense 0.900 vs 0.990 (DWA)" in c1["ours"]
+    assert c1["ours"].endswith("(GO-DWA missing, which cannot undo the fail)")
+    assert "-SMDP 0.990" in c3["ours"] and "-ELU" not in c3["ours"].split("(")[0]
+    assert c3["ours"].endswith("(-ELU, -EGAE missing, which cannot undo the fail)")
 
 
 def test_the_shipped_runs_rebuild_the_committed_tables(tmp_path, reproduce):
