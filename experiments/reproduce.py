@@ -332,8 +332,9 @@ def _missing(table, labels) -> list[str]:
 
 
 def _partial(holds: bool, text: str, missing: list[str]) -> tuple[bool | None, str]:
-    """The verdict of a claim about every run of a table when some runs are missing: a fail
-    among the present runs stands (no missing run can undo it), a hold is not checked yet."""
+    """The verdict of a claim about every method of a table when some methods are missing: a
+    fail among the present ones stands (no missing method can undo it; more seeds of the present
+    ones can still move their means), a hold is not checked yet."""
     if not missing:
         return holds, text
     if holds:

@@ -146,4 +146,14 @@ def test_sddqn_resume_restores_the_target_network_and_the_optimizer(tmp_path, cl
     for k in target:
         assert torch.equal(after["q_target"][k], target[k]), k
         assert torch.equal(after["policy"][k], online[k]), k
-    assert after["q_opt"]["state"][0]["step"] == before["q_opt"]["state"][0]["step"]
+    state_before, state_after = before["q_opt"]["state"], after["q_opt"]["state"]
+    assert state_after.keys() == state_before.keys() and len(state_before) == len(online)
+    for i, moments in state_before.items():
+        for name, value in moments.items():  # step, exp_avg, exp_avg_sq
+            assert torch.equal(state_after[i][name], value), (i, name)
+
+    # a target network with entries missing is refused, not resumed with random weights there
+    del after["q_target"][next(iter(after["q_target"]))]
+    torch.save(after, tmp_path / "last.pt")
+    rc, _, err = cli(f"resume={tmp_path / 'last.pt'}", "total_frames=384")
+    assert rc != 0 and "target network's entries differ from its Q network's" in err, err

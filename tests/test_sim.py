@@ -395,3 +395,4 @@ def test_local_map_equals_a_per_cell_loop():
                     else:
                         want = UNKNOWN
                 assert levels[i, row, col] == pytest.approx(want), (i, row, col)
+    assert torch.equal(raster(ranges.double()), raster(ranges))  # float32 levels either way

@@ -67,7 +67,7 @@ class LocalMapRasterizer:
         r = ranges.index_select(1, self.active_beam)  # [N, A]
         gap = self.active_rho[None, :] - r  # cell distance beyond the return [m]
         half = 0.5 * self.cell
-        level = torch.full_like(r, UNKNOWN)
+        level = torch.full_like(r, UNKNOWN, dtype=self.template.dtype)
         level.masked_fill_(gap < -half, FREE)
         level.masked_fill_((gap.abs() <= half) & (r < self.max_range - 1e-6), HIT)
         out = self.template.expand(n, -1).clone()

@@ -23,7 +23,12 @@ from torchrl.objectives import SoftUpdate
 
 from afst_rl import keys
 from afst_rl.baselines.sddqn import make_qnet, make_sddqn_loss
-from afst_rl.training.checkpoint import load_checkpoint, load_state, save_checkpoint
+from afst_rl.training.checkpoint import (
+    CheckpointError,
+    load_checkpoint,
+    load_state,
+    save_checkpoint,
+)
 from afst_rl.training.collect import batch_stats, make_collector
 from afst_rl.training.logging import make_logger
 from afst_rl.training.run import (
@@ -86,6 +91,11 @@ def train_dqn(cfg: DQNConfig) -> dict:
         ckpt = load_checkpoint(cfg.resume)
         load_state(qnet, ckpt["policy"], "Q", cfg.resume)
         target = ckpt.get("q_target")  # checkpoints before it was saved: the online weights
+        if target is not None and set(target) != set(ckpt["policy"]):
+            raise CheckpointError(
+                f"checkpoint {cfg.resume}: its target network's entries differ from its Q "
+                "network's; the file is not an SDDQN checkpoint written by afst-train"
+            )
         target = TensorDict(target).unflatten_keys(".") if target else qnet_params.data
         loss_module.target_value_network_params.data.update_(target)
         optimizer.load_state_dict(ckpt["q_opt"])
