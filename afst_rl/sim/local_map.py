@@ -71,5 +71,5 @@ class LocalMapRasterizer:
         level.masked_fill_(gap < -half, FREE)
         level.masked_fill_((gap.abs() <= half) & (r < self.max_range - 1e-6), HIT)
         out = self.template.expand(n, -1).clone()
-        out.index_copy_(1, self.active, level)  # in-place fills: about 30 % faster than where
+        out.index_copy_(1, self.active, level)  # in place: no nested where, no scatter
         return out.reshape(n, 1, self.size, self.size)

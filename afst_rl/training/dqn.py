@@ -85,7 +85,6 @@ def train_dqn(cfg: DQNConfig) -> dict:
     explore = TensorDictSequential(qnet, greedy)
     buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.replay_size), batch_size=cfg.batch_size)
 
-    qnet_params = loss_module.value_network_params
     counters = new_counters()
     if cfg.resume:
         ckpt = load_checkpoint(cfg.resume)
@@ -96,7 +95,11 @@ def train_dqn(cfg: DQNConfig) -> dict:
                 f"checkpoint {cfg.resume}: its target network's entries differ from its Q "
                 "network's; the file is not an SDDQN checkpoint written by afst-train"
             )
-        target = TensorDict(target).unflatten_keys(".") if target else qnet_params.data
+        target = (
+            TensorDict(target).unflatten_keys(".")
+            if target
+            else loss_module.value_network_params.data
+        )
         loss_module.target_value_network_params.data.update_(target)
         optimizer.load_state_dict(ckpt["q_opt"])
         counters.update(ckpt["counters"])
