@@ -184,6 +184,30 @@ def test_partial_reset():
     assert env.reset(obs)[keys.EPISODE][:, 0].tolist() == [4, 3, 2]
 
 
+@pytest.mark.parametrize("mask", [[False, True, False, True], [True, True, True, True]])
+def test_partial_reset_merges_as_torchrl_does(mask):
+    """The env's own merge of a reset gives what torchrl's generic masked merge gives, entries
+    the reset does not produce (here an action) included, and hands out new tensors."""
+    from torchrl.envs.utils import _update_during_reset
+
+    env = NavigationEnv("sparse", num_envs=4, seed=2)
+    twin = NavigationEnv("sparse", num_envs=4, seed=2)
+    move = actions(*[[0.3, 0.2 * i - 0.3, 0.6] for i in range(4)])
+    obs = step_mdp(env.step(env.reset().set(keys.ACTION, move)))
+    obs_twin = step_mdp(twin.step(twin.reset().set(keys.ACTION, move)))
+    reset = torch.tensor(mask)[:, None]
+    for td in (obs, obs_twin):
+        td.set("_reset", reset.clone()).set("extra", torch.arange(4.0)[:, None] + 1)
+    handed_out = obs[keys.LOCAL_MAP]
+    before = handed_out.clone()
+    ours = env.reset(obs)
+    reference = _update_during_reset(twin._reset(obs_twin), obs_twin, twin.reset_keys)
+    assert set(ours.keys()) == set(reference.keys()) and "_reset" not in ours.keys()
+    for key in reference.keys():
+        torch.testing.assert_close(ours[key], reference[key], atol=0, rtol=0)
+    torch.testing.assert_close(handed_out, before, atol=0, rtol=0)
+
+
 def test_auto_reset_in_rollout():
     """A robot that collides is reset by rollout and gets the next episode index."""
     env = open_env([[5.0, 5.0, 0.0, 0.5, 9.5], [9.5, 5.0, 0.0, 0.5, 9.5]])

@@ -92,6 +92,15 @@ class NavigationEnv(EnvBase):
     """
 
     TRAIL_SPACING = 0.5  # [m] between the breadcrumbs of the "trail" observation
+    # entries about the last step rather than the robot's state (see _reset_proc_data)
+    STEP_OUTCOME = (
+        keys.DURATION,
+        keys.COLLISION,
+        keys.ARRIVAL,
+        keys.DONE,
+        keys.TERMINATED,
+        keys.TRUNCATED,
+    )
 
     batch_locked = True
     PREFETCH = 64  # episodes drawn and observed together, ahead of the resets that take them
@@ -365,6 +374,30 @@ class NavigationEnv(EnvBase):
             }
         )
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
+
+    def _reset_proc_data(
+        self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase
+    ) -> TensorDictBase:
+        """Merge a partial reset's output into ``tensordict`` (overrides torchrl's generic merge).
+
+        torchrl takes every entry through a masked ``where`` with ``tensordict``. ``_reset``
+        returns every robot's current state, reset or not, so for the state entries the merge is
+        a replacement, without a second pass over the [N, 1, 48, 48] local maps. The step's
+        outcome (``STEP_OUTCOME``) and entries only ``tensordict`` holds are merged as torchrl
+        does: the robots not reset keep theirs, the reset ones get the reset's (or zeros).
+        """
+        reset = None if tensordict is None else tensordict.get("_reset", None)
+        if reset is None or reset.all():
+            return super()._reset_proc_data(tensordict, tensordict_reset)
+        self._complete_done(self.full_done_spec, tensordict_reset)
+        self._reset_check_done(tensordict, tensordict_reset)
+        tensordict.pop("_reset")
+        state = tensordict_reset.exclude(*self.STEP_OUTCOME)
+        rest = tensordict.exclude(*state.keys())
+        outcome = tensordict_reset.select(*self.STEP_OUTCOME)
+        rows = reset.reshape(self.batch_size)
+        tensordict.update(rest.where(~rows, other=outcome, pad=0))
+        return tensordict.update(state)
 
     def check_action_shape(self, action: torch.Tensor) -> torch.Tensor:
         """``action`` if it is [N, 3]; otherwise a ValueError that says what an action is."""
