@@ -256,13 +256,14 @@ def paper_rows(labels) -> list[dict]:
 
 
 def aggregate(labels, results: dict[str, list[Result]]) -> list[dict]:
-    """For each label with at least one evaluated seed: its rows' mean over those seeds."""
+    """For each label with at least one evaluated, finished seed: its rows' mean over those
+    seeds (a run still training is left out: its early best.pt would move the mean)."""
     rows = []
     for label in labels:
         seeds = [
             [{**r, "method": label} for r in res.rows]
             for res in results.get(label, [])
-            if res.rows is not None
+            if res.rows is not None and not res.unfinished
         ]
         if seeds:
             rows += mean_over_seeds(seeds)
@@ -289,7 +290,9 @@ def write_table(
     if missing:
         parts.append(f"**Missing runs (not in the table):** {', '.join(missing)}.\n")
     if unfinished:
-        parts.append(f"**Unfinished runs (in the table):** {', '.join(unfinished)}.\n")
+        parts.append(
+            f"**Unfinished runs (not in the table, still training):** {', '.join(unfinished)}.\n"
+        )
     parts.append(markdown_table(rows) if rows else "(no runs evaluated yet)\n")
     runs = [
         f"- {label}"

@@ -277,15 +277,16 @@ def _rows(method: str, srs, **kw) -> list[dict]:
     return [_row(method, s, sr, **kw) for s, sr in zip(scenarios, srs, strict=True)]
 
 
-def _job(runs: Path, folder: str, rows: list[dict], **config) -> Path:
-    """A shipped-style job folder: config.json, eval.csv, counters.json and a validation log."""
+def _job(runs: Path, folder: str, rows: list[dict], frames: int = 128, **config) -> Path:
+    """A shipped-style job folder: config.json, eval.csv, counters.json and a validation log;
+    trained to ``frames`` of its 128 decisions."""
     path = runs / folder
     logs = path / "logs" / "train" / "scalars"
     logs.mkdir(parents=True)
     cfg = PPOConfig(num_envs=8, frames_per_batch=64, total_frames=128, **config)
     (path / "config.json").write_text(json.dumps(cfg.to_dict()))
     write_csv(rows, path / "eval.csv")
-    last = {"epoch": 2, "frames": 128, "wall_time": 7200.0, "best_success": 0.5}
+    last = {"epoch": 2, "frames": frames, "wall_time": 7200.0, "best_success": 0.5}
     best = {**last, "epoch": 1, "frames": 64}
     (path / "counters.json").write_text(json.dumps({"last": last, "best": best}))
     np.savetxt(logs / "val_success_rate.csv", [[64, 0.25], [128, 0.5]], delimiter=",")
@@ -304,6 +305,14 @@ def test_reproduce_tables_from_cached_runs(tmp_path, reproduce, monkeypatch):
         seed=1,
         method="camdrl",
     )
+    _job(  # still training: listed, but not in the means
+        runs,
+        "method=camdrl,seed=0",
+        _rows("camdrl", [0, 0, 0, 0.9, 0]),
+        frames=64,
+        seed=0,
+        method="camdrl",
+    )
     _job(runs, "other,run", _rows("afst", [1] * 5))
     out.mkdir()
     write_csv(_rows("dwa", [0.6, 0.6, 0, 0, 0]), out / "dwa.eval.csv")
@@ -320,7 +329,10 @@ def test_reproduce_tables_from_cached_runs(tmp_path, reproduce, monkeypatch):
     assert {m for m, _ in table2} == {"DWA", "CAMDRL", "AFST"}
     md = (out / "table2.md").read_text()
     assert f"Made by `.venv/bin/python experiments/reproduce.py {' '.join(argv)}`" in md
-    assert "**Missing runs (not in the table):** CAMDRL seed 0, GO-DWA seed 0, SDDQN seed 0" in md
+    assert "**Missing runs (not in the table):** GO-DWA seed 0, SDDQN seed 0" in md
+    assert "**Unfinished runs (not in the table, still training):** CAMDRL seed 0." in md
+    assert "CAMDRL, seed 0 (`method=camdrl,seed=0`): unfinished, 64 of 128 decisions" in md
+    assert table2[("CAMDRL", "zigzag")]["success_rate"] == 0
     assert "|  | AFST | 0.800 (0.700-0.900) | 0.700 (0.600-0.800) |" in md
     assert "|  | AFST | 0.946 | 0.910 | 1.000 | 0.904 | 0.778 | 0.908 |" in md  # the paper's
     assert "AFST, seed 2 (`seed=2`): missing (not trained; `afst-train -m" in md
