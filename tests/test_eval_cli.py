@@ -30,6 +30,20 @@ def test_dwa_table_is_reproducible_with_a_row_per_scenario(tmp_path):
     assert list((tmp_path / "a" / "figures").glob("*.png"))
 
 
+def test_max_decisions_sets_the_episode_budget(tmp_path):
+    """With a budget of 2 decisions no DWA episode on sparse lasts longer; the default lets
+    them run past it."""
+    args = ["method=dwa", "scenarios=[sparse]", "episodes=4", "num_envs=4", *FAST]
+    assert eval_main([*args, "max_decisions=2", f"output_dir={tmp_path / 'short'}"]) == 0
+    assert eval_main([*args, f"output_dir={tmp_path / 'default'}"]) == 0
+    (short,), (default,) = (
+        _rows(tmp_path / "short" / "results.csv"),
+        _rows(tmp_path / "default" / "results.csv"),
+    )
+    assert float(short["timeout_rate"]) + float(short["collision_rate"]) == 1.0
+    assert float(default["success_rate"]) > 0 and float(default["decisions"]) > 2
+
+
 def test_from_map_tasks_csv(tmp_path):
     tasks = tmp_path / "tasks.csv"
     tasks.write_text("x,y,yaw,goal_x,goal_y\n-2.0,-0.5,0.0,1.8,0.5\n-1.5,1.5,0.0,1.5,-1.5\n")
@@ -60,6 +74,7 @@ def test_from_map_tasks_csv(tmp_path):
         (["method=dwa", "scenario=from_map"], "needs map="),
         (["method=dwa", "scenario=from_map", "map=/nonexistent.yaml"], "not found"),
         (["method=dwa", "episodes=0"], "episodes must be a positive integer"),
+        (["method=dwa", "max_decisions=0"], "max_decisions must be a positive integer"),
         (["method=dwa", "scenario=nowhere"], "unknown scenario"),
     ],
 )

@@ -147,9 +147,11 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
     from afst_rl.evaluation.render import outcome_text, render_episode, save_png
     from afst_rl.training.factory import make_env
 
-    for key in ("episodes", "num_envs", "figures", "seed"):
+    for key in ("episodes", "num_envs", "figures", "seed", "max_decisions"):
         low = 0 if key in ("figures", "seed") else 1
         value = cfg.get(key)
+        if key == "max_decisions" and value is None:
+            continue
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
             kind = "a non-negative" if low == 0 else "a positive"
             raise ValueError(f"{key} must be {kind} integer, got {value!r}")
@@ -163,17 +165,13 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
     rows = []
     for scenario in scenarios:
         n = int(min(cfg.episodes, cfg.num_envs))
+        common = dict(num_envs=n, seed=int(cfg.seed), mode=str(cfg.mode))
+        if cfg.get("max_decisions") is not None:
+            common["max_decisions"] = int(cfg.max_decisions)
         if loaded.action is None:
-            env = NavigationEnv(scenario, num_envs=n, seed=int(cfg.seed), mode=str(cfg.mode))
+            env = NavigationEnv(scenario, **common)
         else:
-            env = make_env(
-                scenario,
-                num_envs=n,
-                seed=int(cfg.seed),
-                mode=str(cfg.mode),
-                action=loaded.action,
-                track_return=False,
-            )
+            env = make_env(scenario, action=loaded.action, track_return=False, **common)
         bar = tqdm(
             total=int(cfg.episodes),
             desc=f"{loaded.name} {scenario.name}",
