@@ -13,7 +13,9 @@ test episodes (seed 100000, Mode1, policy mean) once: the rows are cached as eva
 folder and evaluated again only when best.pt is newer or the episode count differs. DWA is
 evaluated directly (cached as <out>/dwa.eval.csv). Writes to --out: table2.md/.csv,
 table3.md/.csv, tau_sweep.md/.csv, curves.png and claims.md, each naming the command that made
-it. A job with neither best.pt nor a cached evaluation is listed as missing, with its sweep.
+it. A job with neither best.pt nor a cached evaluation is listed as missing, with its sweep;
+a job whose training has not finished is listed with its progress and left out of the tables'
+means, the claims and the curves.
 """
 
 from __future__ import annotations
@@ -273,8 +275,9 @@ def aggregate(labels, results: dict[str, list[Result]]) -> list[dict]:
 def write_table(
     name: str, title: str, labels, results, out: Path, command: str, paper: str
 ) -> list[dict]:
-    """<out>/<name>.md and .csv of ``labels`` (mean over the evaluated seeds, SR min-max), the
-    paper's numbers and every job's state (missing ones named); returns the rows."""
+    """<out>/<name>.md and .csv of ``labels`` (mean over the evaluated, finished seeds, SR
+    min-max), the paper's numbers and every job's state (missing and unfinished ones named);
+    returns the rows."""
     rows = aggregate(labels, results)
     write_csv(rows, out / f"{name}.csv", TABLE_COLUMNS)
     jobs = [(label, res) for label in labels for res in results.get(label, [])]
@@ -290,9 +293,7 @@ def write_table(
     if missing:
         parts.append(f"**Missing runs (not in the table):** {', '.join(missing)}.\n")
     if unfinished:
-        parts.append(
-            f"**Unfinished runs (not in the table, still training):** {', '.join(unfinished)}.\n"
-        )
+        parts.append(f"**Unfinished runs (not in the table):** {', '.join(unfinished)}.\n")
     parts.append(markdown_table(rows) if rows else "(no runs evaluated yet)\n")
     runs = [
         f"- {label}"
@@ -495,7 +496,8 @@ def claims_markdown(claims: list[dict], command: str, ignored: list[str]) -> str
     lines = [
         "# The paper's claims on our runs\n",
         f"Made by `{command}`, from table2.csv, table3.csv and tau_sweep.csv (mean over seeds). "
-        "The paper's column applies the same test to its own Tables II-IV.\n",
+        "The paper's column applies the same test to its own Tables II-IV. A method is "
+        "missing here when the tables hold no finished run of it.\n",
         "| | claim | here | our numbers | paper | paper's numbers |",
         "|---|---|---|---|---|---|",
     ]
@@ -609,7 +611,11 @@ def main(argv: list[str] | None = None) -> int:
     evaluated = [res for res in dict.fromkeys(r for v in results.values() for r in v) if res.rows]
     groups = {
         title: {
-            label: [runs / r.job.folder for r in results[label] if r.rows is not None]
+            label: [
+                runs / r.job.folder
+                for r in results[label]
+                if r.rows is not None and not r.unfinished
+            ]
             for label in labels
             if label != "DWA"
         }

@@ -184,28 +184,48 @@ def test_partial_reset():
     assert env.reset(obs)[keys.EPISODE][:, 0].tolist() == [4, 3, 2]
 
 
-@pytest.mark.parametrize("mask", [[False, True, False, True], [True, True, True, True]])
-def test_partial_reset_merges_as_torchrl_does(mask):
-    """The env's own merge of a reset gives what torchrl's generic masked merge gives, entries
-    the reset does not produce (here an action) included, and hands out new tensors."""
-    from torchrl.envs.utils import _update_during_reset
+@pytest.mark.parametrize(
+    "mask, column, drop_done",
+    [
+        ([False, True, False, True], True, False),
+        ([False, True, False, True], False, False),  # a [N] mask
+        ([False, True, False, True], True, True),  # an input without done entries
+        ([False, False, False, False], True, False),
+        ([True, True, True, True], True, False),
+    ],
+)
+def test_partial_reset_merges_as_torchrl_does(mask, column, drop_done):
+    """The env's own merge of a reset gives what torchrl's generic masked merge gives, when the
+    input holds the env's current state (as a step's output does): the robots not reset keep
+    their step outcome (here one flagged as collided), entries the reset does not produce (an
+    extra one) are zeroed on the reset rows, and tensors handed out earlier stay unchanged."""
+    import warnings
+
+    from torchrl.envs import EnvBase
 
     env = NavigationEnv("sparse", num_envs=4, seed=2)
     twin = NavigationEnv("sparse", num_envs=4, seed=2)
     move = actions(*[[0.3, 0.2 * i - 0.3, 0.6] for i in range(4)])
     obs = step_mdp(env.step(env.reset().set(keys.ACTION, move)))
     obs_twin = step_mdp(twin.step(twin.reset().set(keys.ACTION, move)))
-    reset = torch.tensor(mask)[:, None]
+    reset = torch.tensor(mask)[:, None] if column else torch.tensor(mask)
     for td in (obs, obs_twin):
         td.set("_reset", reset.clone()).set("extra", torch.arange(4.0)[:, None] + 1)
+        td.set(keys.COLLISION, torch.tensor([[True], [False], [False], [False]]))
+        if drop_done:
+            del td[keys.DONE]
     handed_out = obs[keys.LOCAL_MAP]
     before = handed_out.clone()
-    ours = env.reset(obs)
-    reference = _update_during_reset(twin._reset(obs_twin), obs_twin, twin.reset_keys)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # torchrl's warning about a partial reset without "done"
+        ours = env.reset(obs)
+        reference = EnvBase._reset_proc_data(twin, obs_twin, twin._reset(obs_twin))
     assert set(ours.keys()) == set(reference.keys()) and "_reset" not in ours.keys()
     for key in reference.keys():
-        torch.testing.assert_close(ours[key], reference[key], atol=0, rtol=0)
+        torch.testing.assert_close(ours[key], reference[key], atol=0, rtol=0, msg=key)
     torch.testing.assert_close(handed_out, before, atol=0, rtol=0)
+    if not all(mask):
+        assert ours[keys.COLLISION][0, 0]  # robot 0 was not reset: its outcome stays
 
 
 def test_auto_reset_in_rollout():

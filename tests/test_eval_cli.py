@@ -30,18 +30,19 @@ def test_dwa_table_is_reproducible_with_a_row_per_scenario(tmp_path):
     assert list((tmp_path / "a" / "figures").glob("*.png"))
 
 
-def test_max_decisions_sets_the_episode_budget(tmp_path):
-    """With a budget of 2 decisions no DWA episode on sparse lasts longer; the default lets
-    them run past it."""
-    args = ["method=dwa", "scenarios=[sparse]", "episodes=4", "num_envs=4", *FAST]
+@pytest.mark.parametrize("method", ["dwa", "afst"])  # the bare env, and the learned policies' one
+def test_max_decisions_sets_the_episode_budget(tmp_path, method):
+    """With a budget of 2 decisions every sparse episode collides or times out (none reaches
+    its goal, several metres away, in two decisions); with the default budget some arrive, in
+    more than 2 decisions."""
+    args = [f"method={method}", "scenarios=[sparse]", "episodes=4", "num_envs=4", *FAST]
     assert eval_main([*args, "max_decisions=2", f"output_dir={tmp_path / 'short'}"]) == 0
     assert eval_main([*args, f"output_dir={tmp_path / 'default'}"]) == 0
-    (short,), (default,) = (
-        _rows(tmp_path / "short" / "results.csv"),
-        _rows(tmp_path / "default" / "results.csv"),
-    )
+    short = _rows(tmp_path / "short" / "results.csv")[0]
+    default = _rows(tmp_path / "default" / "results.csv")[0]
     assert float(short["timeout_rate"]) + float(short["collision_rate"]) == 1.0
     assert float(default["success_rate"]) > 0 and float(default["decisions"]) > 2
+    assert "max_decisions=2" in (tmp_path / "short" / "results.md").read_text().splitlines()[0]
 
 
 def test_from_map_tasks_csv(tmp_path):

@@ -330,7 +330,7 @@ def test_reproduce_tables_from_cached_runs(tmp_path, reproduce, monkeypatch):
     md = (out / "table2.md").read_text()
     assert f"Made by `.venv/bin/python experiments/reproduce.py {' '.join(argv)}`" in md
     assert "**Missing runs (not in the table):** GO-DWA seed 0, SDDQN seed 0" in md
-    assert "**Unfinished runs (not in the table, still training):** CAMDRL seed 0." in md
+    assert "**Unfinished runs (not in the table):** CAMDRL seed 0." in md
     assert "CAMDRL, seed 0 (`method=camdrl,seed=0`): unfinished, 64 of 128 decisions" in md
     assert table2[("CAMDRL", "zigzag")]["success_rate"] == 0
     assert "|  | AFST | 0.800 (0.700-0.900) | 0.700 (0.600-0.800) |" in md

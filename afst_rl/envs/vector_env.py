@@ -107,8 +107,8 @@ class NavigationVectorEnv(gym.vector.VectorEnv):
         self.streams.queue = list(episodes)
         self._next_index[idx] += 1
         reset = torch.as_tensor(mask, dtype=torch.bool).reshape(self.num_envs, 1)
-        # The core's _reset returns the full-batch state, as its contract says (TorchRL's
-        # EnvBase.reset would instead pad the robots not reset with zeros).
+        # The core's _reset returns the full-batch state, as its contract says; reset() would
+        # also merge it into an input tensordict, which this wrapper has none of.
         td = self.core._reset(TensorDict({"_reset": reset}, batch_size=[self.num_envs]))
         loaded = all(self.core.episodes[i] is ep for i, ep in zip(idx, episodes, strict=True))
         if self.streams.queue or not loaded:

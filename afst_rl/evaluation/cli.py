@@ -255,9 +255,10 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(str(cfg.output_dir))
         write_csv(rows, out / "results.csv")
         table = markdown_table(rows)
+        budget = "" if cfg.get("max_decisions") is None else f", max_decisions={cfg.max_decisions}"
         (out / "results.md").write_text(
-            f"# {cfg.method}: {cfg.episodes} episodes per scenario, seed {cfg.seed}, {cfg.mode}\n\n"
-            + table
+            f"# {cfg.method}: {cfg.episodes} episodes per scenario, seed {cfg.seed}, {cfg.mode}"
+            f"{budget}\n\n" + table
         )
         print(table)
         total = time.perf_counter() - t0
