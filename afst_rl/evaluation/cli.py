@@ -155,6 +155,15 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
             kind = "a non-negative" if low == 0 else "a positive"
             raise ValueError(f"{key} must be {kind} integer, got {value!r}")
+    max_sim_time = cfg.get("max_sim_time")
+    if max_sim_time is not None:
+        if isinstance(max_sim_time, bool) or not isinstance(max_sim_time, int | float):
+            raise ValueError(f"max_sim_time must be a number of seconds, got {max_sim_time!r}")
+        if not (math.isfinite(max_sim_time) and max_sim_time > 0):
+            raise ValueError(
+                f"max_sim_time must be a positive number of seconds, got {max_sim_time}"
+            )
+        max_sim_time = float(max_sim_time)
     names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
     if not names:
         raise ValueError("no scenario to evaluate: set scenario=NAME or scenarios=[NAME,...]")
@@ -168,6 +177,8 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         common = dict(num_envs=n, seed=int(cfg.seed), mode=str(cfg.mode))
         if cfg.get("max_decisions") is not None:
             common["max_decisions"] = int(cfg.max_decisions)
+        if cfg.get("max_sim_time") is not None:
+            common["max_sim_time"] = max_sim_time
         if loaded.action is None:
             env = NavigationEnv(scenario, **common)
         else:
@@ -255,7 +266,11 @@ def main(argv: list[str] | None = None) -> int:
         out = Path(str(cfg.output_dir))
         write_csv(rows, out / "results.csv")
         table = markdown_table(rows)
-        budget = "" if cfg.get("max_decisions") is None else f", max_decisions={cfg.max_decisions}"
+        budget = "".join(
+            f", {key}={cfg.get(key)}"
+            for key in ("max_decisions", "max_sim_time")
+            if cfg.get(key) is not None
+        )
         (out / "results.md").write_text(
             f"# {cfg.method}: {cfg.episodes} episodes per scenario, seed {cfg.seed}, {cfg.mode}"
             f"{budget}\n\n" + table
