@@ -7,13 +7,18 @@ with the same budget; the jobs and the sweeps that train them are listed in :fun
                                                                #   evaluation and logs to
                                                                #   results/reproduce/runs/
     .venv/bin/python experiments/reproduce.py --runs results/reproduce/runs   # shipped runs
+    .venv/bin/python experiments/reproduce.py --max-decisions 2000 --max-sim-time 150 --out X
+                                                               # the same tables with another
+                                                               #   time-out, written to X
 
 Each job folder's best.pt (best validation SR) is evaluated on the five scenarios x --episodes
 test episodes (seed 100000, Mode1, policy mean) once: the rows are cached as eval.csv in the
 folder and evaluated again only when best.pt is newer or the episode count differs. DWA is
 evaluated directly (cached as <out>/dwa.eval.csv). Writes to --out: table2.md/.csv,
 table3.md/.csv, tau_sweep.md/.csv, curves.png and claims.md, each naming the command that made
-it. A job with neither best.pt nor a cached evaluation is listed as missing, with its sweep;
+it. With --max-decisions / --max-sim-time the test episodes get another time-out, and the
+evaluations are cached as eval.<budget>.csv (e.g. eval.d2000-t150.csv) beside the default's.
+A job with neither best.pt nor a cached evaluation is listed as missing, with its sweep;
 a job whose training has not finished is listed with its progress and left out of the tables'
 means, the claims and the curves.
 """
@@ -141,9 +146,45 @@ def sweep_jobs() -> list[Job]:
 
 
 # ------------------------------------------------------------------------------ evaluation
-def evaluate(method: str, checkpoint: Path | None, episodes: int, threads: int) -> list[dict]:
+@dataclass(frozen=True)
+class Budget:
+    """When a test episode times out: after ``max_decisions`` decisions (None: afst-eval's
+    default, 200 in Mode1) or ``max_sim_time`` seconds of simulated time (None: never)."""
+
+    max_decisions: int | None = None
+    max_sim_time: float | None = None
+
+    @property
+    def overrides(self) -> list[str]:
+        """afst-eval overrides that set this budget."""
+        return [
+            f"{key}={value}"
+            for key, value in (
+                ("max_decisions", self.max_decisions),
+                ("max_sim_time", self.max_sim_time),
+            )
+            if value is not None
+        ]
+
+    @property
+    def tag(self) -> str:
+        """ "" for the default budget, else e.g. ".d2000-t150" (evaluation caches are named by it)."""
+        parts = [f"d{self.max_decisions}"] if self.max_decisions is not None else []
+        parts += [f"t{self.max_sim_time:g}"] if self.max_sim_time is not None else []
+        return "." + "-".join(parts) if parts else ""
+
+    def describe(self) -> str:
+        decisions = "200" if self.max_decisions is None else f"{self.max_decisions}"
+        time = "" if self.max_sim_time is None else f" or {self.max_sim_time:g} s of simulated time"
+        return f"an episode times out after {decisions} decisions{time}"
+
+
+def evaluate(
+    method: str, checkpoint: Path | None, episodes: int, threads: int, budget: Budget = Budget()
+) -> list[dict]:
     """Test rows of one policy on the five scenarios (afst-eval's settings, no figures)."""
     overrides = [
+        *budget.overrides,
         f"method={method}",
         f"episodes={episodes}",
         f"scenarios=[{','.join(SCENARIOS)}]",
@@ -162,7 +203,14 @@ def _complete(rows: list[dict], episodes: int) -> bool:
     )
 
 
-def cached_rows(cache: Path, checkpoint: Path | None, method: str, episodes: int, threads: int):
+def cached_rows(
+    cache: Path,
+    checkpoint: Path | None,
+    method: str,
+    episodes: int,
+    threads: int,
+    budget: Budget = Budget(),
+):
     """The rows in ``cache`` when they cover the five scenarios with ``episodes`` each and are
     newer than ``checkpoint``; else ``checkpoint`` evaluated (and cached). None when there is
     neither (DWA: ``checkpoint`` None is evaluated without one)."""
@@ -173,7 +221,7 @@ def cached_rows(cache: Path, checkpoint: Path | None, method: str, episodes: int
             return rows
     if checkpoint is not None and not checkpoint.is_file():
         return None
-    rows = evaluate(method, checkpoint, episodes, threads)
+    rows = evaluate(method, checkpoint, episodes, threads, budget)
     write_csv(rows, cache)
     return rows
 
@@ -200,9 +248,12 @@ class Result:
     unfinished: bool = False
 
 
-def load_job(job: Job, runs: Path, episodes: int, threads: int) -> Result:
-    """A job's result: its folder's evaluation (:func:`cached_rows` of best.pt) and training
-    state; a ValueError when the folder's config.json is not the job's."""
+def load_job(
+    job: Job, runs: Path, episodes: int, threads: int, budget: Budget = Budget()
+) -> Result:
+    """A job's result: its folder's evaluation under ``budget`` (:func:`cached_rows` of best.pt,
+    cached as eval<tag>.csv) and training state; a ValueError when the folder's config.json is
+    not the job's."""
     folder = runs / job.folder
     if not (folder / "config.json").is_file():
         return Result(job, None, f"missing (not trained; `{job.command}`)")
@@ -214,9 +265,10 @@ def load_job(job: Job, runs: Path, episodes: int, threads: int) -> Result:
                 f"{folder}/config.json has {key}={flat.get(key)!r}, but this job needs {value!r}"
             )
     name = config["method"] + ("" if config["ablation"] == "none" else f"-{config['ablation']}")
-    rows = cached_rows(folder / "eval.csv", folder / "best.pt", name, episodes, threads)
+    cache = folder / f"eval{budget.tag}.csv"
+    rows = cached_rows(cache, folder / "best.pt", name, episodes, threads, budget)
     if rows is None:
-        return Result(job, None, f"missing (no best.pt or eval.csv of {episodes} episodes)")
+        return Result(job, None, f"missing (no best.pt or {cache.name} of {episodes} episodes)")
     counters = job_counters(folder)
     last, best = counters.get("last"), counters.get("best")
     state, unfinished = "training state unknown", False
@@ -273,7 +325,14 @@ def aggregate(labels, results: dict[str, list[Result]]) -> list[dict]:
 
 
 def write_table(
-    name: str, title: str, labels, results, out: Path, command: str, paper: str
+    name: str,
+    title: str,
+    labels,
+    results,
+    out: Path,
+    command: str,
+    paper: str,
+    budget: Budget = Budget(),
 ) -> list[dict]:
     """<out>/<name>.md and .csv of ``labels`` (mean over the evaluated, finished seeds, SR
     min-max), the paper's numbers and every job's state (missing and unfinished ones named);
@@ -288,7 +347,8 @@ def write_table(
         f"Made by `{command}`. Test episodes: seed {TEST_SEED}, Mode1, deterministic policy "
         "mean, the best-validation checkpoint (best.pt) of each run; mean over seeds, SR with "
         "its min-max over seeds in parentheses. Reach time, trajectory length and decisions are "
-        "over successful episodes, planning time (wall clock in the policy) over all.\n",
+        f"over successful episodes, planning time (wall clock in the policy) over all; "
+        f"{budget.describe()}.\n",
     ]
     if missing:
         parts.append(f"**Missing runs (not in the table):** {', '.join(missing)}.\n")
@@ -550,12 +610,13 @@ def plot_curves(groups: dict[str, dict[str, list[Path]]], out: Path, command: st
 
 # ------------------------------------------------------------------------------ shipping
 def ship(res: Result, runs: Path, target: Path) -> None:
-    """Copy a job's config.json, eval.csv, counters and the scalars of SHIPPED_LOGS to
-    ``target/<folder>`` (what --runs needs to rebuild every output without checkpoints)."""
+    """Copy a job's config.json, evaluations (eval*.csv, one per budget), counters and the
+    scalars of SHIPPED_LOGS to ``target/<folder>`` (what --runs needs to rebuild every output
+    without checkpoints)."""
     src, dst = runs / res.job.folder, target / res.job.folder
     (dst / "logs" / "train" / "scalars").mkdir(parents=True, exist_ok=True)
-    for name in ("config.json", "eval.csv"):
-        shutil.copy2(src / name, dst / name)
+    for path in (src / "config.json", *sorted(src.glob("eval*.csv"))):
+        shutil.copy2(path, dst / path.name)
     (dst / "counters.json").write_text(json.dumps(job_counters(src), indent=2) + "\n")
     for name in SHIPPED_LOGS:
         log = src / "logs" / "train" / "scalars" / f"{name}.csv"
@@ -572,31 +633,48 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=500, help="test episodes per scenario")
     p.add_argument("--threads", type=int, default=0, help="torch threads (0 = all cores)")
     p.add_argument("--ship", action="store_true", help="copy the jobs to <out>/runs")
+    p.add_argument(
+        "--max-decisions", type=int, help="test episodes time out after this many decisions"
+    )
+    p.add_argument("--max-sim-time", type=float, help="... or after this much simulated time [s]")
     argv = sys.argv[1:] if argv is None else argv
     a = p.parse_args(argv)
     command = shlex.join([".venv/bin/python", "experiments/reproduce.py", *argv])
     runs, out = Path(a.runs), Path(a.out)
+    if a.max_decisions is not None and a.max_decisions < 1:
+        p.error(f"--max-decisions must be a positive integer, got {a.max_decisions}")
+    if a.max_sim_time is not None and not (math.isfinite(a.max_sim_time) and a.max_sim_time > 0):
+        p.error(f"--max-sim-time must be a positive number of seconds, got {a.max_sim_time}")
+    budget = Budget(a.max_decisions, a.max_sim_time)
     out.mkdir(parents=True, exist_ok=True)
 
     jobs = sweep_jobs()
     results: dict[str, list[Result]] = {}
     for job in jobs:
-        res = load_job(job, runs, a.episodes, a.threads)
+        res = load_job(job, runs, a.episodes, a.threads, budget)
         print(f"{job.folder}: {res.status}", flush=True)
         for label in job.labels:
             results.setdefault(label, []).append(res)
-    dwa = cached_rows(out / "dwa.eval.csv", None, "dwa", a.episodes, a.threads)
+    dwa_cache = out / f"dwa.eval{budget.tag}.csv"
+    dwa = cached_rows(dwa_cache, None, "dwa", a.episodes, a.threads, budget)
     results["DWA"] = [Result(Job("", ("DWA",), 0, "", ()), dwa, "not trained (evaluated here)")]
 
     tables = {
         "t2": write_table(
-            "table2", "Table II", TABLE2, results, out, command, paper_section(TABLE2)
+            "table2", "Table II", TABLE2, results, out, command, paper_section(TABLE2), budget
         ),
         "t3": write_table(
-            "table3", "Table III", TABLE3, results, out, command, paper_section(TABLE3)
+            "table3", "Table III", TABLE3, results, out, command, paper_section(TABLE3), budget
         ),
         "sweep": write_table(
-            "tau_sweep", "τ_TP sweep (AFST, 1 seed)", SWEEP, results, out, command, SWEEP_PAPER
+            "tau_sweep",
+            "τ_TP sweep (AFST, 1 seed)",
+            SWEEP,
+            results,
+            out,
+            command,
+            SWEEP_PAPER,
+            budget,
         ),
     }
     known = {j.folder for j in jobs}

@@ -352,6 +352,38 @@ def test_reproduce_tables_from_cached_runs(tmp_path, reproduce, monkeypatch):
         reproduce.main(argv)
 
 
+def test_another_budget_reads_and_writes_its_own_evaluations(tmp_path, reproduce, monkeypatch):
+    """--max-sim-time evaluates with afst-eval's max_sim_time (and the default budget's cache
+    stays untouched), caches as eval.<budget>.csv, and says so in the tables."""
+    runs, out = tmp_path / "runs", tmp_path / "out"
+    job = _job(runs, "seed=0", _rows("afst", [0.9] * 5), seed=0)
+    (job / "best.pt").write_bytes(b"")  # present and not evaluated under this budget yet
+    (job / "last.pt").write_bytes(b"")
+    counters = json.loads((job / "counters.json").read_text())
+    monkeypatch.setattr(reproduce, "load_checkpoint", lambda p: {"counters": counters[p.stem]})
+    seen = []
+
+    def fake_evaluate(method, checkpoint, episodes, threads, budget):
+        seen.append((method, budget.overrides))
+        return _rows(method, [0.5] * 5, episodes=episodes)
+
+    monkeypatch.setattr(reproduce, "evaluate", fake_evaluate)
+    argv = ["--runs", str(runs), "--out", str(out), "--episodes", "4", "--threads", "1"]
+    assert reproduce.main([*argv, "--max-sim-time", "150"]) == 0
+    assert seen == [("afst", ["max_sim_time=150.0"]), ("dwa", ["max_sim_time=150.0"])]
+    assert (job / "eval.t150.csv").is_file() and (out / "dwa.eval.t150.csv").is_file()
+    table2 = {(r["method"], r["scenario"]): r for r in _read(out / "table2.csv")}
+    assert table2[("AFST", "sparse")]["success_rate"] == 0.5  # not eval.csv's 0.9
+    assert (
+        "an episode times out after 200 decisions or 150 s of simulated time"
+        in (out / "table2.md").read_text()
+    )
+    assert reproduce.main([*argv, "--max-sim-time", "150"]) == 0
+    assert len(seen) == 2  # cached
+    with pytest.raises(SystemExit):
+        reproduce.main([*argv, "--max-decisions", "0"])
+
+
 def _read(path: Path) -> list[dict]:
     from afst_rl.evaluation.tables import read_csv
 
