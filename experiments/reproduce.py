@@ -210,16 +210,17 @@ def cached_rows(
     episodes: int,
     threads: int,
     budget: Budget = Budget(),
+    evaluate_new: bool = True,
 ):
     """The rows in ``cache`` when they cover the five scenarios with ``episodes`` each and are
-    newer than ``checkpoint``; else ``checkpoint`` evaluated (and cached). None when there is
-    neither (DWA: ``checkpoint`` None is evaluated without one)."""
+    newer than ``checkpoint``; else ``checkpoint`` evaluated (and cached) if ``evaluate_new``.
+    None when there is neither (DWA: ``checkpoint`` None is evaluated without one)."""
     ckpt_time = checkpoint.stat().st_mtime if checkpoint and checkpoint.is_file() else -math.inf
     if cache.is_file() and cache.stat().st_mtime >= ckpt_time:
         rows = read_csv(cache)
         if _complete(rows, episodes):
             return rows
-    if checkpoint is not None and not checkpoint.is_file():
+    if not evaluate_new or (checkpoint is not None and not checkpoint.is_file()):
         return None
     rows = evaluate(method, checkpoint, episodes, threads, budget)
     write_csv(rows, cache)
@@ -265,10 +266,6 @@ def load_job(
                 f"{folder}/config.json has {key}={flat.get(key)!r}, but this job needs {value!r}"
             )
     name = config["method"] + ("" if config["ablation"] == "none" else f"-{config['ablation']}")
-    cache = folder / f"eval{budget.tag}.csv"
-    rows = cached_rows(cache, folder / "best.pt", name, episodes, threads, budget)
-    if rows is None:
-        return Result(job, None, f"missing (no best.pt or {cache.name} of {episodes} episodes)")
     counters = job_counters(folder)
     last, best = counters.get("last"), counters.get("best")
     state, unfinished = "training state unknown", False
@@ -284,6 +281,15 @@ def load_job(
         state += (
             f"; best.pt at {best['frames']} decisions (validation SR {best['best_success']:.2f})"
         )
+    cache = folder / f"eval{budget.tag}.csv"
+    # a run still training is not evaluated (its best.pt will change), only read when cached
+    rows = cached_rows(
+        cache, folder / "best.pt", name, episodes, threads, budget, evaluate_new=not unfinished
+    )
+    if rows is None:
+        if unfinished:
+            return Result(job, None, f"{state}; not evaluated until it finishes", True)
+        return Result(job, None, f"missing (no best.pt or {cache.name} of {episodes} episodes)")
     average = sum(r["success_rate"] for r in rows) / len(rows)
     return Result(job, rows, f"{state}; average test SR {average:.3f}", unfinished)
 
@@ -340,7 +346,11 @@ def write_table(
     rows = aggregate(labels, results)
     write_csv(rows, out / f"{name}.csv", TABLE_COLUMNS)
     jobs = [(label, res) for label in labels for res in results.get(label, [])]
-    missing = [f"{label} seed {res.job.seed}" for label, res in jobs if res.rows is None]
+    missing = [
+        f"{label} seed {res.job.seed}"
+        for label, res in jobs
+        if res.rows is None and not res.unfinished
+    ]
     unfinished = [f"{label} seed {res.job.seed}" for label, res in jobs if res.unfinished]
     parts = [
         f"# {title}\n",

@@ -357,10 +357,15 @@ def test_another_budget_reads_and_writes_its_own_evaluations(tmp_path, reproduce
     stays untouched), caches as eval.<budget>.csv, and says so in the tables."""
     runs, out = tmp_path / "runs", tmp_path / "out"
     job = _job(runs, "seed=0", _rows("afst", [0.9] * 5), seed=0)
-    (job / "best.pt").write_bytes(b"")  # present and not evaluated under this budget yet
-    (job / "last.pt").write_bytes(b"")
-    counters = json.loads((job / "counters.json").read_text())
-    monkeypatch.setattr(reproduce, "load_checkpoint", lambda p: {"counters": counters[p.stem]})
+    training = _job(runs, "seed=1", _rows("afst", [0.9] * 5), frames=64, seed=1)
+    counters = {}
+    for folder in (job, training):  # best.pt present, not evaluated under this budget yet
+        (folder / "best.pt").write_bytes(b"")
+        (folder / "last.pt").write_bytes(b"")
+        counters[folder.name] = json.loads((folder / "counters.json").read_text())
+    monkeypatch.setattr(
+        reproduce, "load_checkpoint", lambda p: {"counters": counters[p.parent.name][p.stem]}
+    )
     seen = []
 
     def fake_evaluate(method, checkpoint, episodes, threads, budget):
@@ -370,14 +375,17 @@ def test_another_budget_reads_and_writes_its_own_evaluations(tmp_path, reproduce
     monkeypatch.setattr(reproduce, "evaluate", fake_evaluate)
     argv = ["--runs", str(runs), "--out", str(out), "--episodes", "4", "--threads", "1"]
     assert reproduce.main([*argv, "--max-sim-time", "150"]) == 0
+    # the run still training (seed=1) is not evaluated
     assert seen == [("afst", ["max_sim_time=150.0"]), ("dwa", ["max_sim_time=150.0"])]
+    assert not (training / "eval.t150.csv").exists()
     assert (job / "eval.t150.csv").is_file() and (out / "dwa.eval.t150.csv").is_file()
     table2 = {(r["method"], r["scenario"]): r for r in _read(out / "table2.csv")}
     assert table2[("AFST", "sparse")]["success_rate"] == 0.5  # not eval.csv's 0.9
-    assert (
-        "an episode times out after 200 decisions or 150 s of simulated time"
-        in (out / "table2.md").read_text()
-    )
+    md = (out / "table2.md").read_text()
+    assert "an episode times out after 200 decisions or 150 s of simulated time" in md
+    assert "**Unfinished runs (not in the table):** AFST seed 1." in md
+    assert "AFST seed 1" not in md.split("**Missing runs (not in the table):**")[1].split("\n")[0]
+    assert "64 of 128 decisions; best.pt at 64 decisions (validation SR 0.50); not evaluated" in md
     assert reproduce.main([*argv, "--max-sim-time", "150"]) == 0
     assert len(seen) == 2  # cached
     with pytest.raises(SystemExit):
