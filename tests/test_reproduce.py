@@ -522,13 +522,21 @@ def test_a_claim_about_every_run_fails_on_the_present_runs_alone(reproduce):
     assert c3["ours"].endswith("(-ELU, -EGAE missing, which cannot undo the fail)")
 
 
-def test_the_shipped_runs_rebuild_the_committed_tables(tmp_path, reproduce):
-    """The README's "from shipped runs" command: results/reproduce/runs (in the repository, not
-    ignored) gives results/reproduce's three tables again, value for value."""
-    shipped = SCRIPT.parents[1] / "results" / "reproduce"
-    assert (shipped / "runs" / "seed=0" / "eval.csv").is_file()
-    (tmp_path / "dwa.eval.csv").write_bytes((shipped / "dwa.eval.csv").read_bytes())
-    argv = ["--runs", str(shipped / "runs"), "--out", str(tmp_path), "--threads", "1"]
+@pytest.mark.parametrize(
+    "out, budget",
+    [("", []), ("time_budget", ["--max-decisions", "2000", "--max-sim-time", "150"])],
+)
+def test_the_shipped_runs_rebuild_the_committed_tables(tmp_path, reproduce, out, budget):
+    """The README's "from shipped runs" commands: results/reproduce/runs (in the repository, not
+    ignored) gives results/reproduce's three tables again, value for value, and those of
+    results/reproduce/time_budget with its time-out."""
+    runs = SCRIPT.parents[1] / "results" / "reproduce" / "runs"
+    shipped = runs.parent / out
+    tag = reproduce.Budget(*([2000, 150.0] if budget else [])).tag
+    assert (runs / "seed=0" / f"eval{tag}.csv").is_file()
+    dwa = f"dwa.eval{tag}.csv"
+    (tmp_path / dwa).write_bytes((shipped / dwa).read_bytes())
+    argv = ["--runs", str(runs), "--out", str(tmp_path), "--threads", "1", *budget]
     assert reproduce.main(argv) == 0
     for table in ("table2.csv", "table3.csv", "tau_sweep.csv"):
         assert (tmp_path / table).read_text() == (shipped / table).read_text(), table
