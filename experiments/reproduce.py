@@ -167,15 +167,21 @@ class Budget:
         ]
 
     @property
+    def _seconds(self) -> str:
+        """max_sim_time with every digit (repr), so that two budgets never share a cache."""
+        return repr(float(self.max_sim_time)).removesuffix(".0")
+
+    @property
     def tag(self) -> str:
         """ "" for the default budget, else e.g. ".d2000-t150" (evaluation caches are named by it)."""
         parts = [f"d{self.max_decisions}"] if self.max_decisions is not None else []
-        parts += [f"t{self.max_sim_time:g}"] if self.max_sim_time is not None else []
+        if self.max_sim_time is not None:
+            parts.append(f"t{self._seconds}")
         return "." + "-".join(parts) if parts else ""
 
     def describe(self) -> str:
         decisions = "200" if self.max_decisions is None else f"{self.max_decisions}"
-        time = "" if self.max_sim_time is None else f" or {self.max_sim_time:g} s of simulated time"
+        time = "" if self.max_sim_time is None else f" or {self._seconds} s of simulated time"
         return f"an episode times out after {decisions} decisions{time}"
 
 
@@ -269,6 +275,8 @@ def load_job(
     counters = job_counters(folder)
     last, best = counters.get("last"), counters.get("best")
     state, unfinished = "training state unknown", False
+    if not counters and not (folder / "best.pt").is_file():
+        state, unfinished = "started, no checkpoint yet", True
     if last:
         reason = stop_reason(config_from_dict(config), last)
         unfinished = reason is None
@@ -625,7 +633,10 @@ def ship(res: Result, runs: Path, target: Path) -> None:
     without checkpoints)."""
     src, dst = runs / res.job.folder, target / res.job.folder
     (dst / "logs" / "train" / "scalars").mkdir(parents=True, exist_ok=True)
-    for path in (src / "config.json", *sorted(src.glob("eval*.csv"))):
+    best = src / "best.pt"
+    newest = best.stat().st_mtime if best.is_file() else -math.inf
+    fresh = [p for p in sorted(src.glob("eval*.csv")) if p.stat().st_mtime >= newest]
+    for path in (src / "config.json", *fresh):  # an evaluation older than best.pt is stale
         shutil.copy2(path, dst / path.name)
     (dst / "counters.json").write_text(json.dumps(job_counters(src), indent=2) + "\n")
     for name in SHIPPED_LOGS:

@@ -45,10 +45,14 @@ def test_max_decisions_sets_the_episode_budget(tmp_path, method):
     assert "max_decisions=2" in (tmp_path / "short" / "results.md").read_text().splitlines()[0]
 
 
-def test_max_sim_time_times_out_by_simulated_time(tmp_path):
+@pytest.mark.parametrize(
+    "method",
+    ["method=dwa", f"method=go_dwa checkpoint={MAPS.parents[2] / 'checkpoints' / 'go_dwa.pt'}"],
+)
+def test_max_sim_time_times_out_by_simulated_time(tmp_path, method):
     """One simulated second is too little to reach a sparse goal metres away: every episode
-    collides or times out, though 200 decisions are allowed."""
-    args = ["method=dwa", "scenarios=[sparse]", "episodes=4", "num_envs=4", *FAST]
+    collides or times out, though 200 decisions (GO-DWA: sub-goals) are allowed."""
+    args = [*method.split(), "scenarios=[sparse]", "episodes=4", "num_envs=4", *FAST]
     assert eval_main([*args, "max_sim_time=1.0", f"output_dir={tmp_path}"]) == 0
     row = _rows(tmp_path / "results.csv")[0]
     assert float(row["timeout_rate"]) + float(row["collision_rate"]) == 1.0
@@ -86,8 +90,9 @@ def test_from_map_tasks_csv(tmp_path):
         (["method=dwa", "scenario=from_map", "map=/nonexistent.yaml"], "not found"),
         (["method=dwa", "episodes=0"], "episodes must be a positive integer"),
         (["method=dwa", "max_decisions=0"], "max_decisions must be a positive integer"),
-        (["method=dwa", "max_sim_time=-1"], "max_sim_time must be a positive number"),
+        (["method=dwa", "max_sim_time=-1"], "max_sim_time must be a positive, finite number"),
         (["method=dwa", "max_sim_time=soon"], "max_sim_time must be a number of seconds"),
+        (["method=dwa", "max_sim_time=1" + "0" * 400], "max_sim_time must be a positive, finite"),
         (["method=dwa", "scenario=nowhere"], "unknown scenario"),
     ],
 )

@@ -388,8 +388,11 @@ def test_another_budget_reads_and_writes_its_own_evaluations(tmp_path, reproduce
     assert "64 of 128 decisions; best.pt at 64 decisions (validation SR 0.50); not evaluated" in md
     assert reproduce.main([*argv, "--max-sim-time", "150"]) == 0
     assert len(seen) == 2  # cached
-    with pytest.raises(SystemExit):
-        reproduce.main([*argv, "--max-decisions", "0"])
+    for bad in (["--max-decisions", "0"], ["--max-sim-time", "0"], ["--max-sim-time", "nan"]):
+        with pytest.raises(SystemExit):
+            reproduce.main([*argv, *bad])
+    assert reproduce.Budget(None, 150.0000001).tag == ".t150.0000001"  # not 150's cache
+    assert reproduce.Budget(2000, 150.0).tag == ".d2000-t150" and reproduce.Budget().tag == ""
 
 
 def _read(path: Path) -> list[dict]:

@@ -143,7 +143,7 @@ class SubgoalEnv(EnvBase):
             collided |= active & out[keys.COLLISION].squeeze(-1)
             arrived |= active & out[keys.ARRIVAL].squeeze(-1)
             near = torch.linalg.vector_norm(base.pose[:, :2] - subgoal, dim=-1) < self.reach_radius
-            frozen = frozen | collided | arrived | near
+            frozen = frozen | collided | arrived | near | (base.sim_time >= base.max_sim_time)
             if frozen.all():
                 break
             obs = out.select(keys.LOCAL_MAP).set(
@@ -152,7 +152,8 @@ class SubgoalEnv(EnvBase):
         self.last_segments = segments
         self.decisions = self.decisions + 1
         terminated = collided | arrived
-        truncated = ~terminated & (self.decisions >= self.max_decisions)
+        out_of_time = base.sim_time >= base.max_sim_time
+        truncated = ~terminated & ((self.decisions >= self.max_decisions) | out_of_time)
         out.set(keys.REWARD, reward.unsqueeze(-1))
         out.set(keys.DURATION, tau.unsqueeze(-1))
         out.set(keys.COLLISION, collided.unsqueeze(-1))

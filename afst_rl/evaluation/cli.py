@@ -159,11 +159,12 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
     if max_sim_time is not None:
         if isinstance(max_sim_time, bool) or not isinstance(max_sim_time, int | float):
             raise ValueError(f"max_sim_time must be a number of seconds, got {max_sim_time!r}")
-        if not (math.isfinite(max_sim_time) and max_sim_time > 0):
+        seconds = float(max_sim_time) if abs(max_sim_time) < 1e300 else math.inf
+        if not (math.isfinite(seconds) and seconds > 0):
             raise ValueError(
-                f"max_sim_time must be a positive number of seconds, got {max_sim_time}"
+                f"max_sim_time must be a positive, finite number of seconds, got {max_sim_time}"
             )
-        max_sim_time = float(max_sim_time)
+        max_sim_time = seconds
     names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
     if not names:
         raise ValueError("no scenario to evaluate: set scenario=NAME or scenarios=[NAME,...]")
