@@ -254,6 +254,11 @@ class Result:
     status: str
     unfinished: bool = False
 
+    @property
+    def in_tables(self) -> bool:
+        """Evaluated and finished: what the means, the claims and the curves take."""
+        return self.rows is not None and not self.unfinished
+
 
 def load_job(
     job: Job, runs: Path, episodes: int, threads: int, budget: Budget = Budget()
@@ -331,7 +336,7 @@ def aggregate(labels, results: dict[str, list[Result]]) -> list[dict]:
         seeds = [
             [{**r, "method": label} for r in res.rows]
             for res in results.get(label, [])
-            if res.rows is not None and not res.unfinished
+            if res.in_tables
         ]
         if seeds:
             rows += mean_over_seeds(seeds)
@@ -710,11 +715,7 @@ def main(argv: list[str] | None = None) -> int:
     evaluated = [res for res in dict.fromkeys(r for v in results.values() for r in v) if res.rows]
     groups = {
         title: {
-            label: [
-                runs / r.job.folder
-                for r in results[label]
-                if r.rows is not None and not r.unfinished
-            ]
+            label: [runs / r.job.folder for r in results[label] if r.in_tables]
             for label in labels
             if label != "DWA"
         }

@@ -128,6 +128,7 @@ class SubgoalEnv(EnvBase):
         tau = torch.zeros(n)
         collided = torch.zeros(n, dtype=torch.bool)
         arrived = torch.zeros(n, dtype=torch.bool)
+        timed_out = torch.zeros(n, dtype=torch.bool)  # the base env's truncation (max_sim_time)
         segments = torch.zeros(n, self.steps, 6)
         out = None
         for k in range(self.steps):
@@ -142,8 +143,9 @@ class SubgoalEnv(EnvBase):
             tau += torch.where(active, out[keys.DURATION].squeeze(-1), 0.0)
             collided |= active & out[keys.COLLISION].squeeze(-1)
             arrived |= active & out[keys.ARRIVAL].squeeze(-1)
+            timed_out |= active & out[keys.TRUNCATED].squeeze(-1)
             near = torch.linalg.vector_norm(base.pose[:, :2] - subgoal, dim=-1) < self.reach_radius
-            frozen = frozen | collided | arrived | near | (base.sim_time >= base.max_sim_time)
+            frozen = frozen | collided | arrived | near | timed_out
             if frozen.all():
                 break
             obs = out.select(keys.LOCAL_MAP).set(
@@ -152,8 +154,7 @@ class SubgoalEnv(EnvBase):
         self.last_segments = segments
         self.decisions = self.decisions + 1
         terminated = collided | arrived
-        out_of_time = base.sim_time >= base.max_sim_time
-        truncated = ~terminated & ((self.decisions >= self.max_decisions) | out_of_time)
+        truncated = ~terminated & ((self.decisions >= self.max_decisions) | timed_out)
         out.set(keys.REWARD, reward.unsqueeze(-1))
         out.set(keys.DURATION, tau.unsqueeze(-1))
         out.set(keys.COLLISION, collided.unsqueeze(-1))

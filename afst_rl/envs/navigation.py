@@ -30,6 +30,19 @@ from afst_rl.world import Episode, Scenario, make_scenario
 MODES = ("mode1", "mode2")
 
 
+def _seconds(value) -> float:
+    """``max_sim_time`` as float seconds; a ValueError unless it is a positive, finite number."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"max_sim_time must be a number of seconds, got {value!r}")
+    try:
+        seconds = float(value)
+    except OverflowError:  # an int too large for a float
+        seconds = math.inf
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"max_sim_time must be a positive, finite number of seconds, got {value}")
+    return seconds
+
+
 @dataclass(frozen=True)
 class RewardSpec:
     """Reward r = r_app + r_arr + r_col + r_step of the paper (Sec. IV-A).
@@ -149,7 +162,7 @@ class NavigationEnv(EnvBase):
         if not (isinstance(max_decisions, int) and max_decisions >= 1):
             raise ValueError(f"max_decisions must be a positive integer, got {max_decisions!r}")
         self.max_decisions = max_decisions
-        self.max_sim_time = math.inf if max_sim_time is None else float(max_sim_time)
+        self.max_sim_time = math.inf if max_sim_time is None else _seconds(max_sim_time)
         self.goal_radius = float(goal_radius)
         self.max_duration = float(max_duration)
         self.laser_range = float(laser_range)

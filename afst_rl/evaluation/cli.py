@@ -155,16 +155,6 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
             kind = "a non-negative" if low == 0 else "a positive"
             raise ValueError(f"{key} must be {kind} integer, got {value!r}")
-    max_sim_time = cfg.get("max_sim_time")
-    if max_sim_time is not None:
-        if isinstance(max_sim_time, bool) or not isinstance(max_sim_time, int | float):
-            raise ValueError(f"max_sim_time must be a number of seconds, got {max_sim_time!r}")
-        seconds = float(max_sim_time) if abs(max_sim_time) < 1e300 else math.inf
-        if not (math.isfinite(seconds) and seconds > 0):
-            raise ValueError(
-                f"max_sim_time must be a positive, finite number of seconds, got {max_sim_time}"
-            )
-        max_sim_time = seconds
     names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
     if not names:
         raise ValueError("no scenario to evaluate: set scenario=NAME or scenarios=[NAME,...]")
@@ -175,11 +165,12 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
     rows = []
     for scenario in scenarios:
         n = int(min(cfg.episodes, cfg.num_envs))
-        common = dict(num_envs=n, seed=int(cfg.seed), mode=str(cfg.mode))
+        # the env checks max_sim_time; max_decisions is checked above (GO-DWA's counts sub-goals)
+        common = dict(
+            num_envs=n, seed=int(cfg.seed), mode=str(cfg.mode), max_sim_time=cfg.get("max_sim_time")
+        )
         if cfg.get("max_decisions") is not None:
             common["max_decisions"] = int(cfg.max_decisions)
-        if cfg.get("max_sim_time") is not None:
-            common["max_sim_time"] = max_sim_time
         if loaded.action is None:
             env = NavigationEnv(scenario, **common)
         else:
