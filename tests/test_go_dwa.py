@@ -1,6 +1,7 @@
 """GO-DWA: sub-goal parametrisation and the sub-goal SMDP over DWA."""
 
 import math
+import time
 
 import pytest
 import torch
@@ -62,3 +63,32 @@ def test_go_dwa_through_make_env_and_nan_action():
     td[keys.ACTION] = torch.full((2, 2), float("nan"))
     with pytest.raises(ValueError, match="NaN"):
         env.step(td)
+
+
+def test_planning_time_counts_the_inner_dwa():
+    """GO-DWA plans twice: the sub-goal policy, then DWA inside the env's step. The evaluation's
+    planning time holds both. A DWA slowed by a known sleep bounds it from below: every
+    decision makes at least one DWA call, whose time is shared by the 2 robots."""
+    from afst_rl.episodes import run_episodes
+
+    env = make_go_dwa_env("sparse", num_envs=2, seed=3, steps=2, dwa=FAST_DWA, max_decisions=3)
+    env.set_seed(3)
+    inner, calls, pause = env.dwa, [], 0.02
+
+    def slow_dwa(td):
+        calls.append(1)
+        time.sleep(pause)
+        return inner(td)
+
+    env.dwa = slow_dwa
+
+    def policy(td):
+        return td.set(keys.ACTION, torch.zeros(2, 2))  # the sub-goal 1.25 m straight ahead
+
+    summary = run_episodes(env, policy, episodes=4)
+    assert calls, "the inner DWA never ran"
+    for r in summary.records:
+        assert r.planning_time >= r.decisions * pause / 2, (r.planning_time, r.decisions)
+    # and no more than the calls made: (calls x (sleep + DWA)) / 2 robots in all, with room for
+    # DWA's own compute, which the sleep does not bound
+    assert sum(r.planning_time for r in summary.records) <= len(calls) * (pause + 0.5) / 2

@@ -10,6 +10,7 @@ sub-goal; the reward is the sum of the NavigationEnv rewards of the inner steps 
 from __future__ import annotations
 
 import math
+import time
 
 import torch
 from tensordict import TensorDict, TensorDictBase
@@ -85,6 +86,10 @@ class SubgoalEnv(EnvBase):
         self.done_spec = base.done_spec.clone()
         self.decisions = torch.zeros(n, dtype=torch.int64)
         self.last_segments = torch.zeros(n, steps, 6)
+        # [N] wall time [s] the inner DWA planned for each robot in the last step (each batched
+        # call's time shared equally, as the evaluation shares the policy's): planning that
+        # happens inside the env, which the evaluation adds to the policy's planning time.
+        self.last_planning_s = torch.zeros(n, dtype=torch.float64)
 
     # attributes the evaluation harness reads from the env it runs
     @property
@@ -130,10 +135,13 @@ class SubgoalEnv(EnvBase):
         arrived = torch.zeros(n, dtype=torch.bool)
         timed_out = torch.zeros(n, dtype=torch.bool)  # the base env's truncation (max_sim_time)
         segments = torch.zeros(n, self.steps, 6)
+        planning = 0.0
         out = None
         for k in range(self.steps):
             obs.set(keys.GOAL, to_robot_frame(subgoal, base.pose))
+            t0 = time.perf_counter()
             command = self.dwa(obs).get(keys.ACTION)
+            planning += time.perf_counter() - t0
             command = torch.where(frozen[:, None], torch.zeros_like(command), command)
             out = base._step(TensorDict({keys.ACTION: command}, batch_size=self.batch_size))
             active = ~frozen
@@ -152,6 +160,7 @@ class SubgoalEnv(EnvBase):
                 keys.DECISIONS, torch.ones(n, 1, dtype=torch.int64)
             )
         self.last_segments = segments
+        self.last_planning_s = torch.full((n,), planning / n, dtype=torch.float64)
         self.decisions = self.decisions + 1
         terminated = collided | arrived
         truncated = ~terminated & ((self.decisions >= self.max_decisions) | timed_out)
