@@ -209,6 +209,14 @@ def _complete(rows: list[dict], episodes: int) -> bool:
     )
 
 
+def evaluated_after(evaluation: Path, checkpoint: Path | None) -> bool:
+    """Whether ``evaluation`` is at least as new as ``checkpoint`` (always, without one): an
+    older one evaluated a checkpoint since replaced."""
+    if checkpoint is None or not checkpoint.is_file():
+        return True
+    return evaluation.stat().st_mtime >= checkpoint.stat().st_mtime
+
+
 def cached_rows(
     cache: Path,
     checkpoint: Path | None,
@@ -221,8 +229,7 @@ def cached_rows(
     """The rows in ``cache`` when they cover the five scenarios with ``episodes`` each and are
     newer than ``checkpoint``; else ``checkpoint`` evaluated (and cached) if ``evaluate_new``.
     None when there is neither (DWA: ``checkpoint`` None is evaluated without one)."""
-    ckpt_time = checkpoint.stat().st_mtime if checkpoint and checkpoint.is_file() else -math.inf
-    if cache.is_file() and cache.stat().st_mtime >= ckpt_time:
+    if cache.is_file() and evaluated_after(cache, checkpoint):
         rows = read_csv(cache)
         if _complete(rows, episodes):
             return rows
@@ -638,10 +645,8 @@ def ship(res: Result, runs: Path, target: Path) -> None:
     without checkpoints)."""
     src, dst = runs / res.job.folder, target / res.job.folder
     (dst / "logs" / "train" / "scalars").mkdir(parents=True, exist_ok=True)
-    best = src / "best.pt"
-    newest = best.stat().st_mtime if best.is_file() else -math.inf
-    fresh = [p for p in sorted(src.glob("eval*.csv")) if p.stat().st_mtime >= newest]
-    for path in (src / "config.json", *fresh):  # an evaluation older than best.pt is stale
+    fresh = [p for p in sorted(src.glob("eval*.csv")) if evaluated_after(p, src / "best.pt")]
+    for path in (src / "config.json", *fresh):
         shutil.copy2(path, dst / path.name)
     (dst / "counters.json").write_text(json.dumps(job_counters(src), indent=2) + "\n")
     for name in SHIPPED_LOGS:

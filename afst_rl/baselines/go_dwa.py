@@ -86,10 +86,10 @@ class SubgoalEnv(EnvBase):
         self.done_spec = base.done_spec.clone()
         self.decisions = torch.zeros(n, dtype=torch.int64)
         self.last_segments = torch.zeros(n, steps, 6)
-        # [N] wall time [s] the inner DWA planned for each robot in the last step (each batched
-        # call's time shared equally, as the evaluation shares the policy's): planning that
-        # happens inside the env, which the evaluation adds to the policy's planning time.
-        self.last_planning_s = torch.zeros(n, dtype=torch.float64)
+        # wall time [s] the inner DWA planned per robot in the last step (its batched calls'
+        # time shared equally, as the evaluation shares the policy's): planning that happens
+        # inside the env, which the evaluation adds to the policy's planning time.
+        self.last_planning_s = 0.0
 
     # attributes the evaluation harness reads from the env it runs
     @property
@@ -160,7 +160,7 @@ class SubgoalEnv(EnvBase):
                 keys.DECISIONS, torch.ones(n, 1, dtype=torch.int64)
             )
         self.last_segments = segments
-        self.last_planning_s = torch.full((n,), planning / n, dtype=torch.float64)
+        self.last_planning_s = planning / n
         self.decisions = self.decisions + 1
         terminated = collided | arrived
         truncated = ~terminated & ((self.decisions >= self.max_decisions) | timed_out)
