@@ -140,7 +140,7 @@ def test_sweep_jobs_get_their_own_folders_and_a_killed_sweep_resumes(tmp_path, c
     first, second = jobs
     assert "seed=0" in first.name.split(",")
     assert first.name.replace("seed=0", "seed=1") == second.name  # only the seed differs
-    for part in ("experiment", "threads", "progress"):
+    for part in ("experiment", "threads", "progress", "resume"):
         assert part not in first.name
     assert _counters(first / "last.pt")["frames"] == 192
     assert _counters(second / "last.pt")["frames"] == 128
@@ -155,6 +155,11 @@ def test_sweep_jobs_get_their_own_folders_and_a_killed_sweep_resumes(tmp_path, c
     assert (counters["epoch"], counters["frames"]) == (3, 192)
     assert _steps(second) == [64, 128, 192]
     assert json.loads((second / "config.json").read_text())["seed"] == 1
+
+    rc, out, err = cli(*sweep, "resume=auto")  # spelling out the experiment's resume=auto
+    assert rc == 0, err
+    assert sorted(p for p in root.iterdir() if p.is_dir()) == jobs  # no new folder
+    assert f"{first / 'last.pt'} is finished" in out and f"{second / 'last.pt'} is finished" in out
 
 
 # ------------------------------------------------------------------------------ patience
