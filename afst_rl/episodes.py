@@ -116,9 +116,7 @@ def _run_episodes(env, policy, episodes, exploration, record_paths, progress) ->
             td = policy(td)
         planning += (time.perf_counter() - t0) / n
         td = env.step(td)
-        inner = getattr(base, "last_planning_s", None)  # planning inside the env (GO-DWA's DWA)
-        if inner is not None:
-            planning += inner
+        planning += base.last_planning_s  # planning inside the env's step (GO-DWA's DWA)
         nxt = td[keys.NEXT]
         if record_paths:
             segments = base.last_segments  # [N, K, 6]: (pose before the arc, v, omega, tau)

@@ -117,6 +117,9 @@ class NavigationEnv(EnvBase):
 
     batch_locked = True
     PREFETCH = 64  # episodes drawn and observed together, ahead of the resets that take them
+    # [s] per robot: planning done inside the last step, which the evaluation adds to the
+    # policy's planning time; none here (GO-DWA's SubgoalEnv runs its DWA inside the step)
+    last_planning_s = 0.0
 
     def __init__(
         self,
