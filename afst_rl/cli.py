@@ -24,22 +24,42 @@ def bench(argv: list[str] | None = None) -> None:
     p.add_argument("--threads", type=int, default=0, help="torch threads (0 = all cores)")
     p.add_argument("--json", action="store_true", help="one JSON object per result row")
     p.add_argument(
+        "--precision",
+        nargs="+",
+        choices=["fp32", "bf16"],
+        help="(--train) time these precisions, interleaved in one process, e.g. fp32 bf16",
+    )
+    p.add_argument("--rounds", type=int, default=2, help="interleaved rounds (--precision)")
+    p.add_argument(
         "overrides", nargs="*", help="afst-train overrides for --train, e.g. preset=cpu seed=1"
     )
     a = p.parse_args(argv)
     if a.overrides and not a.train:
         p.error(f"overrides {a.overrides} apply only with --train")
+    if a.precision and not a.train:
+        p.error("--precision applies only with --train (the simulator has no network)")
+    if a.rounds < 1 or a.epochs < 1:
+        p.error("--rounds and --epochs must be >= 1")
     if a.train:
         from afst_rl.training.bench import main as train_main
 
         overrides = [*a.overrides, f"threads={a.threads}", f"scenario={a.scenario}"]
         overrides.append(f"mode={a.mode}")
-        train_main(overrides, a.epochs, profile=not a.no_profile, as_json=a.json)
+        train_main(
+            overrides,
+            a.epochs,
+            profile=not a.no_profile,
+            as_json=a.json,
+            precisions=tuple(a.precision or ()),
+            rounds=a.rounds,
+        )
         return
-    from afst_rl.cpu import configure_threads
+    from afst_rl.cpu import configure_threads, describe_cpu
     from afst_rl.evaluation.bench import main
 
     configure_threads(a.threads, who="afst-bench")
+    if not a.json:
+        print(f"afst-bench: {describe_cpu()}")
     main(tuple(a.sizes), a.seconds, a.scenario, a.mode, as_json=a.json)
 
 

@@ -46,3 +46,67 @@ def configure_threads(requested: int = 0, workers: int = 1, who: str = "afst_rl"
         flush=True,
     )
     return threads
+
+
+# CPU features that decide the networks' kernels: AVX-512 for fp32, AVX-512 BF16 and AMX for bf16.
+CPU_FLAGS = ("avx2", "avx512f", "avx512_bf16", "amx_tile", "amx_bf16")
+
+_ONEDNN_PROBE = """
+import torch
+conv = torch.nn.Conv2d(1, 8, 3).to(memory_format=torch.channels_last)
+x = torch.rand(4, 1, 16, 16).contiguous(memory_format=torch.channels_last)
+conv(x)
+with torch.autocast("cpu", dtype=torch.bfloat16):
+    conv(x)
+"""
+
+
+def cpu_flags() -> list[str]:
+    """The flags of :data:`CPU_FLAGS` that /proc/cpuinfo lists (empty where it does not exist)."""
+    try:
+        text = open("/proc/cpuinfo").read()
+    except OSError:  # pragma: no cover - not Linux
+        return []
+    line = next((ln for ln in text.splitlines() if ln.startswith("flags")), "")
+    have = set(line.split(":", 1)[-1].split())
+    return [f for f in CPU_FLAGS if f in have]
+
+
+def onednn_conv_kernels(timeout: float = 60.0) -> dict[str, str]:
+    """{"fp32": kernel, "bf16": kernel}: the oneDNN implementation that runs a small channels-last
+    convolution in each precision (``ONEDNN_VERBOSE=1`` in a subprocess, e.g.
+    ``brg_conv_fwd:avx10_1_512_amx``); "?" where the probe shows none."""
+    import subprocess
+
+    env = {**os.environ, "ONEDNN_VERBOSE": "1", "OMP_NUM_THREADS": "1"}
+    try:
+        out = subprocess.run(
+            [sys.executable, "-c", _ONEDNN_PROBE],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        ).stdout
+    except (OSError, subprocess.SubprocessError):
+        out = ""
+    kernels = {}
+    for line in out.splitlines():
+        fields = line.split(",")
+        if len(fields) > 7 and fields[3] == "exec" and fields[5] == "convolution":
+            kind = "bf16" if "src:bf16" in fields[8] else "fp32"
+            kernels.setdefault(kind, fields[6])
+    return {k: kernels.get(k, "?") for k in ("fp32", "bf16")}
+
+
+def describe_cpu() -> str:
+    """One line for benchmark headers: the CPU's vector / matrix flags, torch's CPU capability,
+    whether bf16 runs natively, and oneDNN's convolution kernel per precision."""
+    from afst_rl.modules.precision import bf16_supported
+
+    kernels = onednn_conv_kernels()
+    return (
+        f"CPU flags {' '.join(cpu_flags()) or 'none of ' + ' '.join(CPU_FLAGS)}; torch CPU "
+        f"capability {torch.backends.cpu.get_cpu_capability()}; native bf16 "
+        f"{'yes' if bf16_supported() else 'no (precision=bf16 runs fp32)'}; oneDNN conv kernels: "
+        f"fp32 {kernels['fp32']}, bf16 {kernels['bf16']}"
+    )

@@ -1,6 +1,6 @@
 # afst-train: PPO + EGAE on the sparse scenario (paper Sec. IV-V).
 # Groups: preset (cpu | paper), method (afst | camdrl), ablation (none | elu | egae | smdp | tp),
-#         collector (sync | multisync | ray), logger (csv | tensorboard).
+#         collector (sync | multisync | ray), logger (csv | tensorboard), network (small | mid | authors).
 # Examples:  afst-train                      afst-train ablation=egae
 #            afst-train -m ablation=none,elu,egae,smdp,tp seed=0,1
 #            afst-train -m +experiment=reproduce seed=0,1,2   (issue 10; see conf/experiment/reproduce.yaml)
@@ -10,6 +10,7 @@ defaults:
   - ablation: none
   - collector: sync
   - logger: csv
+  - network: small  # network architecture preset (small | mid | authors); network.<field>= to change one
   - optional preset_collector: ${preset}_${collector}  # e.g. robots per worker for paper + multisync
   - _self_
 
@@ -35,12 +36,7 @@ max_grad_norm: 1.0
 normalize_advantage: true
 bootstrap_timeouts: true  # false: a timeout ends the return (no V(s') bootstrap), for the escape evidence
 potential_shaping: false  # true: approach reward as epsilon_a (d - gamma^tau d'), potential-based
-network:
-  channels: [8, 16, 16]
-  hidden: 128
-  goal_hidden: 64
-  map_size: 48
-  trail: false  # true: also read the "trail" observation (breadcrumbs; not in the paper)
+precision: fp32  # fp32 | bf16: the networks in bf16 autocast (AMX / AVX-512 BF16 CPUs), float32 master weights
 
 hydra:
   run:

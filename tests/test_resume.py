@@ -257,6 +257,11 @@ BAD_VALUES = {
     "network.goal_hidden": -8,
     "network.map_size": 0,
     "network.trail": "yes",
+    "network.kernels": [3, 0],
+    "network.stride": 0,
+    "network.pool": 0,
+    "network.map_hidden": -1,
+    "network.hidden_layers": 0,
     "init_loc": [math.nan, 0.0],
     "init_log_std": math.inf,
     "lmbda": 1.5,
@@ -317,7 +322,7 @@ def test_bad_numeric_setting_is_refused_naming_the_key(name):
     with pytest.raises(ValueError) as err:
         cls(**kw)
     assert str(err.value).startswith(f"{name} must be "), err.value
-    assert f"got {value!r}" in str(err.value) or name == "network.channels"
+    assert f"got {value!r}" in str(err.value) or name in ("network.channels", "network.kernels")
 
 
 def test_bad_value_on_the_command_line_is_refused_before_anything_is_written(tmp_path, cli):

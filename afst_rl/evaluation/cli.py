@@ -145,6 +145,7 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
     from afst_rl.episodes import run_episodes
     from afst_rl.evaluation.policies import make_policy
     from afst_rl.evaluation.render import outcome_text, render_episode, save_png
+    from afst_rl.modules.precision import resolve_precision
     from afst_rl.training.factory import make_env
 
     for key in ("episodes", "num_envs", "figures", "seed", "max_decisions"):
@@ -160,7 +161,10 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         raise ValueError("no scenario to evaluate: set scenario=NAME or scenarios=[NAME,...]")
     scenarios = [_scenario(str(name), cfg) for name in names]
     configure_threads(int(cfg.get("threads") or 0), who="afst-eval")
-    loaded = make_policy(str(cfg.method), cfg.checkpoint, **dict(cfg.get("dwa") or {}))
+    precision = resolve_precision(str(cfg.get("precision", "fp32")), who="afst-eval")
+    loaded = make_policy(
+        str(cfg.method), cfg.checkpoint, precision=precision, **dict(cfg.get("dwa") or {})
+    )
     out_dir = Path(str(cfg.output_dir))
     rows = []
     for scenario in scenarios:

@@ -31,9 +31,12 @@ class LoadedPolicy:
     config: dict
 
 
-def load_learned(path: str | Path, expect_method: str | None = None) -> LoadedPolicy:
+def load_learned(
+    path: str | Path, expect_method: str | None = None, precision: str = "fp32"
+) -> LoadedPolicy:
     """Rebuild the acting network of a checkpoint (PPO actor or SDDQN Q network) from the config
-    stored inside."""
+    stored inside. It runs in ``precision`` ("fp32" or "bf16"), whatever the run trained in."""
+    from afst_rl.modules.precision import set_precision
     from afst_rl.training.train import build_policy, config_from_dict
 
     ckpt = load_checkpoint(path)
@@ -43,7 +46,7 @@ def load_learned(path: str | Path, expect_method: str | None = None) -> LoadedPo
         raise CheckpointError(
             f"checkpoint '{path}' holds a '{method}' policy, not '{expect_method}'; pass the matching method= or checkpoint="
         )
-    actor = build_policy(cfg)
+    actor = set_precision(build_policy(cfg), precision)
     load_state(actor, ckpt["policy"], "policy", path)
     actor.eval()
     return LoadedPolicy(actor, cfg.action, method, ckpt["config"])
@@ -63,8 +66,11 @@ def load_policy(path: str | Path):
     return policy
 
 
-def make_policy(method: str, checkpoint: str | None = None, **baseline_kwargs) -> LoadedPolicy:
-    """Policy for ``afst-eval method=...``; learned methods need a checkpoint."""
+def make_policy(
+    method: str, checkpoint: str | None = None, precision: str = "fp32", **baseline_kwargs
+) -> LoadedPolicy:
+    """Policy for ``afst-eval method=...``; learned methods need a checkpoint and run their
+    network in ``precision`` (DWA has none)."""
     if method not in METHODS:
         raise ValueError(f"unknown method '{method}'; choose one of {list(METHODS)}")
     if method == "dwa":
@@ -73,4 +79,4 @@ def make_policy(method: str, checkpoint: str | None = None, **baseline_kwargs) -
         return LoadedPolicy(DWAPolicy(DWAConfig(**baseline_kwargs)), None, "dwa", {})
     if not checkpoint:
         raise ValueError(f"method '{method}' is learned: pass checkpoint=path/to/{method}.pt")
-    return load_learned(checkpoint, expect_method=method)
+    return load_learned(checkpoint, expect_method=method, precision=precision)

@@ -20,13 +20,24 @@ from afst_rl import keys
 class NetworkSpec:
     """Architecture of both networks (saved in checkpoints and checked on load).
 
+    The defaults are today's CPU network; ``conf/network/`` holds the presets (``small``, the
+    default, ``mid`` and ``authors``: the img_env / DDRL4NAV layout, conv 3 x 3 stride 1 with
+    64 / 128 / 256 channels, each followed by a 2 x 2 max-pool, FC 9216 -> 512, two 512 hidden layers).
+
     Args:
         channels: conv channels. Defaults to (8, 16, 16) (sized for CPU training).
-        hidden: width of the fused hidden layer. Defaults to 128.
-        goal_hidden: width of the goal MLP. Defaults to 64.
+        hidden: width of the fused hidden layer(s). Defaults to 128.
+        goal_hidden: width of the goal MLP; 0 feeds the goal features straight into the fused
+            layer. Defaults to 64.
         map_size: local map cells per side. Defaults to 48.
         trail: also read the ``trail`` observation (two breadcrumbs of the driven path, a memory
             of where the robot came from; not in the paper). Defaults to False.
+        kernels: conv kernel sizes, one per layer; None: 5 for the first layer, 3 after.
+        stride: conv stride of every layer. Defaults to 2.
+        pool: max-pool size after each conv + ReLU (1 = no pooling). Defaults to 1.
+        map_hidden: width of an FC + ReLU layer over the flattened CNN output (0 = none).
+            Defaults to 0.
+        hidden_layers: fused hidden layers (each ``hidden`` wide, ReLU). Defaults to 1.
     """
 
     channels: tuple[int, ...] = (8, 16, 16)
@@ -34,16 +45,40 @@ class NetworkSpec:
     goal_hidden: int = 64
     map_size: int = 48
     trail: bool = False
+    kernels: tuple[int, ...] | None = None
+    stride: int = 2
+    pool: int = 1
+    map_hidden: int = 0
+    hidden_layers: int = 1
+
+    def layer_kernels(self) -> tuple[int, ...]:
+        """The kernel size of each conv layer."""
+        if self.kernels is not None:
+            return tuple(self.kernels)
+        return tuple(5 if i == 0 else 3 for i in range(len(self.channels)))
+
+    def cnn_output_size(self) -> int:
+        """Cells per side of the last conv (or pool) output: ``map_size`` shrunk by the strides
+        (``(s + 1) // stride`` per layer with padding k // 2) and pools (``s // pool``)."""
+        size = self.map_size
+        for k in self.layer_kernels():
+            size = (size + 2 * (k // 2) - k) // self.stride + 1
+            size //= self.pool
+        return size
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["channels"] = list(self.channels)
+        if self.kernels is not None:
+            d["kernels"] = list(self.kernels)
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> NetworkSpec:
         d = dict(d)
         d["channels"] = tuple(d["channels"])
+        if d.get("kernels") is not None:
+            d["kernels"] = tuple(d["kernels"])
         return cls(**d)
 
 
@@ -60,28 +95,52 @@ def goal_features(goal: torch.Tensor) -> torch.Tensor:
 
 
 class NavigationNet(nn.Module):
-    """(local_map [B, 1, S, S], goal [B, 2][, trail [B, 4]]) -> [B, out_dim].
+    """(local_map [B, 1, S, S], goal [B, 2][, trail [B, 4]]) -> [B, out_dim] float32.
 
-    Conv layers (kernel 5/3/3, stride 2 each, ReLU) over the local map, an MLP over goal features,
-    concatenated into a ReLU hidden layer and a linear head. The CNN runs in channels-last memory
-    format (weights and activations): the same function, but oneDNN's small-channel convolutions
-    are about twice as fast that way on CPU (afst-bench --train).
+    Conv layers (today's: kernel 5/3/3, stride 2 each, ReLU; see :class:`NetworkSpec`) over the
+    local map, an MLP over goal features, concatenated into ReLU hidden layer(s) and a linear
+    head. The CNN runs in channels-last memory format (weights and activations): the same
+    function, but oneDNN's small-channel convolutions are about twice as fast that way on CPU
+    (afst-bench --train).
+
+    Precision: ``precision = "bf16"`` (:func:`afst_rl.modules.precision.set_precision`) runs
+    everything up to the head under ``torch.autocast("cpu", torch.bfloat16)`` (oneDNN's AMX /
+    AVX-512 BF16 kernels); the head is a float32 linear layer over the float32-cast hidden
+    features, so the output (action mean, value, Q) is float32 and not rounded to bf16. The
+    weights (the optimiser's master copy) stay float32 either way. The attribute is not part of
+    the state dict: a network built from a checkpoint runs in float32 unless asked.
     """
+
+    precision: str = "fp32"
 
     def __init__(self, out_dim: int, spec: NetworkSpec | None = None) -> None:
         super().__init__()
         spec = spec or NetworkSpec()
-        layers, c_in, size = [], 1, spec.map_size
-        for i, c in enumerate(spec.channels):
-            k = 5 if i == 0 else 3
-            layers += [nn.Conv2d(c_in, c, k, stride=2, padding=k // 2), nn.ReLU(inplace=True)]
-            c_in, size = c, (size + 1) // 2
-        self.cnn = nn.Sequential(*layers, nn.Flatten()).to(memory_format=torch.channels_last)
+        layers, c_in = [], 1
+        for c, k in zip(spec.channels, spec.layer_kernels(), strict=True):
+            layers += [nn.Conv2d(c_in, c, k, stride=spec.stride, padding=k // 2)]
+            layers += [nn.ReLU(inplace=True)]
+            if spec.pool > 1:
+                layers += [nn.MaxPool2d(spec.pool)]
+            c_in = c
+        size = spec.cnn_output_size()
+        map_features = c_in * size * size
+        if spec.map_hidden:
+            layers += [nn.Flatten(), nn.Linear(map_features, spec.map_hidden), nn.ReLU()]
+            map_features = spec.map_hidden
+        else:
+            layers += [nn.Flatten()]
+        self.cnn = nn.Sequential(*layers).to(memory_format=torch.channels_last)
         self.trail = spec.trail
-        self.goal_mlp = nn.Sequential(nn.Linear(5 + 4 * spec.trail, spec.goal_hidden), nn.ReLU())
-        self.fuse = nn.Sequential(
-            nn.Linear(c_in * size * size + spec.goal_hidden, spec.hidden), nn.ReLU()
-        )
+        goal_in = 5 + 4 * spec.trail
+        if spec.goal_hidden:
+            self.goal_mlp = nn.Sequential(nn.Linear(goal_in, spec.goal_hidden), nn.ReLU())
+        else:
+            self.goal_mlp = nn.Identity()
+        fused = [nn.Linear(map_features + (spec.goal_hidden or goal_in), spec.hidden), nn.ReLU()]
+        for _ in range(spec.hidden_layers - 1):
+            fused += [nn.Linear(spec.hidden, spec.hidden), nn.ReLU()]
+        self.fuse = nn.Sequential(*fused)
         self.head = nn.Linear(spec.hidden, out_dim)
 
     def forward(
@@ -96,8 +155,10 @@ class NavigationNet(nn.Module):
             if trail is None:
                 raise ValueError("this network reads the 'trail' observation (network.trail)")
             g = torch.cat([g, trail.reshape(-1, 4) / 5.0], dim=-1)
-        z = torch.cat([self.cnn(m), self.goal_mlp(g)], dim=-1)
-        return self.head(self.fuse(z)).reshape(*batch, -1)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.precision == "bf16"):
+            z = torch.cat([self.cnn(m), self.goal_mlp(g)], dim=-1)
+            h = self.fuse(z)
+        return self.head(h.float()).reshape(*batch, -1)
 
 
 def make_actor(

@@ -44,8 +44,9 @@ def time_epochs(overrides: Sequence[str] = (), epochs: int = 5, warmup: int = 1)
     """Mean per-epoch figures over ``epochs`` timed epochs after ``warmup`` ones.
 
     Returns a dict with ``decisions_per_s`` (end to end: collection, EGAE and both update
-    phases), the phases' seconds per epoch (:data:`PHASES`), ``epoch_s`` and the config's
-    ``num_envs``, ``frames_per_batch``, ``policy_iters``, ``value_iters``, ``minibatch_size``.
+    phases), the phases' seconds per epoch (:data:`PHASES`), ``epoch_s``, ``passes_s`` (the
+    policy + value passes) and the config's ``num_envs``, ``frames_per_batch``,
+    ``policy_iters``, ``value_iters``, ``minibatch_size`` and ``precision``.
     """
     from afst_rl.training.ppo import train_ppo
 
@@ -56,9 +57,40 @@ def time_epochs(overrides: Sequence[str] = (), epochs: int = 5, warmup: int = 1)
     timed = rows[warmup:]
     out = {k: statistics.fmean(r[k] for r in timed) for k in PHASES}
     out["epoch_s"] = sum(out[k] for k in PHASES)
+    out["passes_s"] = out["policy_s"] + out["value_s"]
     out["decisions_per_s"] = statistics.fmean(r["decisions_per_s"] for r in timed)
-    for k in ("num_envs", "frames_per_batch", "policy_iters", "value_iters", "minibatch_size"):
+    for k in (
+        "num_envs",
+        "frames_per_batch",
+        "policy_iters",
+        "value_iters",
+        "minibatch_size",
+        "precision",
+    ):
         out[k] = getattr(cfg, k)
+    return out
+
+
+def compare_precisions(
+    overrides: Sequence[str] = (),
+    precisions: Sequence[str] = ("fp32", "bf16"),
+    epochs: int = 3,
+    rounds: int = 2,
+) -> dict[str, dict]:
+    """{precision: figures} of :func:`time_epochs`, interleaved in this process (round 1: fp32,
+    bf16; round 2: fp32, bf16; ...) so that a slower or faster phase of the machine hits both;
+    each figure is the median over ``rounds``, and ``rounds_decisions_per_s`` lists every round."""
+    runs: dict[str, list[dict]] = {p: [] for p in precisions}
+    for _ in range(rounds):
+        for p in precisions:
+            runs[p].append(time_epochs([*overrides, f"precision={p}"], epochs))
+    out = {}
+    for p, rows in runs.items():
+        merged = dict(rows[0])
+        for k in (*PHASES, "epoch_s", "passes_s", "decisions_per_s"):
+            merged[k] = statistics.median(r[k] for r in rows)
+        merged["rounds_decisions_per_s"] = [r["decisions_per_s"] for r in rows]
+        out[p] = merged
     return out
 
 
@@ -98,29 +130,58 @@ def profile_shares(overrides: Sequence[str] = (), epochs: int = 2) -> dict[str, 
 
 
 def main(
-    overrides: Sequence[str] = (), epochs: int = 5, profile: bool = True, as_json: bool = False
+    overrides: Sequence[str] = (),
+    epochs: int = 5,
+    profile: bool = True,
+    as_json: bool = False,
+    precisions: Sequence[str] = (),
+    rounds: int = 2,
 ) -> dict:
-    """Print (or emit as one JSON line) the timed figures and the profile shares."""
+    """Print (or emit as one JSON line) the timed figures and the profile shares. With
+    ``precisions`` (e.g. ("fp32", "bf16")), time each in interleaved ``rounds``
+    (:func:`compare_precisions`) and print the speed-ups over the first; the profile is then
+    that of the last precision."""
     import json
 
     import torch
 
-    result = time_epochs(overrides, epochs)
+    from afst_rl.cpu import describe_cpu
+
+    if precisions:
+        result = {"precisions": compare_precisions(overrides, precisions, epochs, rounds)}
+        last = [*overrides, f"precision={precisions[-1]}"]
+    else:
+        result = time_epochs(overrides, epochs)
+        last = list(overrides)
     if profile:
-        result["profile_shares"] = profile_shares(overrides)
+        result["profile_shares"] = profile_shares(last)
     if as_json:
         print(json.dumps(result))
         return result
+    rows = result["precisions"] if precisions else {result["precision"]: result}
+    first = next(iter(rows.values()))
     print(
-        f"afst-bench --train: {result['num_envs']} robots, {result['frames_per_batch']} decisions "
-        f"per epoch, {result['policy_iters']} + {result['value_iters']} passes of "
-        f"{result['minibatch_size']}, torch {torch.__version__}, {torch.get_num_threads()} threads, "
-        f"mean of {epochs} epochs"
+        f"afst-bench --train: {first['num_envs']} robots, {first['frames_per_batch']} decisions "
+        f"per epoch, {first['policy_iters']} + {first['value_iters']} passes of "
+        f"{first['minibatch_size'] or 'the full batch'}, torch {torch.__version__}, "
+        f"{torch.get_num_threads()} threads, mean of {epochs} epochs"
+        + (f", median of {rounds} interleaved rounds" if precisions else "")
     )
-    print(f"  decisions/s (end to end): {result['decisions_per_s']:.0f}")
-    for k in PHASES:
-        share = result[k] / result["epoch_s"]
-        print(f"  {k[:-2]:<10} {1e3 * result[k]:7.0f} ms/epoch  {share:6.1%}")
+    print(f"  {describe_cpu()}")
+    for precision, r in rows.items():
+        print(f"  {precision}: decisions/s (end to end): {r['decisions_per_s']:.0f}")
+        for k in PHASES:
+            share = r[k] / r["epoch_s"]
+            print(f"    {k[:-2]:<10} {1e3 * r[k]:7.0f} ms/epoch  {share:6.1%}")
+    if len(rows) > 1:
+        base_name, base = next(iter(rows.items()))
+        for precision, r in list(rows.items())[1:]:
+            print(
+                f"  speed-up of {precision} over {base_name}: policy + value passes "
+                f"{base['passes_s'] / r['passes_s']:.2f}x, collection "
+                f"{base['collect_s'] / r['collect_s']:.2f}x, end to end "
+                f"{r['decisions_per_s'] / base['decisions_per_s']:.2f}x"
+            )
     if profile:
         print("  profiled self time by owner (cProfile, 2 epochs):")
         for owner, share in result["profile_shares"].items():

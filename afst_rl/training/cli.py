@@ -73,7 +73,11 @@ def explicit_settings(
         option = choices.get(group)
         path = CONF_DIR / group / f"{option}.yaml"
         if option and path.is_file():
-            names |= set(flat_settings(OmegaConf.to_container(OmegaConf.load(path)) or {}))
+            content = flat_settings(OmegaConf.to_container(OmegaConf.load(path)) or {})
+            # an option without "@package _global_" sets keys below its group (network=mid
+            # sets network.channels, ...)
+            prefix = "" if "@package _global_" in path.read_text() else f"{group}."
+            names |= {prefix + name for name in content}
     # not training settings: Hydra's own and a defaults list (of an +experiment= bundle), and
     # resume, which the caller resolves
     names = {n for n in names if n.split(".", 1)[0] not in ("hydra", "defaults", "resume")}

@@ -23,6 +23,7 @@ from torchrl.objectives import SoftUpdate
 
 from afst_rl import keys
 from afst_rl.baselines.sddqn import make_qnet, make_sddqn_loss
+from afst_rl.modules.precision import set_precision
 from afst_rl.training.checkpoint import (
     CheckpointError,
     load_checkpoint,
@@ -75,7 +76,7 @@ def train_dqn(cfg: DQNConfig) -> dict:
     """Train SDDQN; same run-directory layout, logs and checkpoints as PPO."""
     run_dir = start_run(cfg)
 
-    qnet = build_qnet(cfg)
+    qnet = set_precision(build_qnet(cfg), cfg.precision)  # collection and the loss's Q and target
     loss_module = make_sddqn_loss(qnet, cfg.gamma)
     target_update = SoftUpdate(loss_module, tau=cfg.target_tau)
     optimizer = torch.optim.Adam(loss_module.value_network_params.parameters(), lr=cfg.q_lr)

@@ -21,6 +21,7 @@ from afst_rl import keys
 from afst_rl.envs import RewardSpec
 from afst_rl.modules import NetworkSpec, make_actor, make_value
 from afst_rl.modules.networks import observation_keys
+from afst_rl.modules.precision import set_precision
 from afst_rl.objectives import ESTIMATORS, make_estimator
 from afst_rl.objectives.shaping import add_potential_shaping
 from afst_rl.training.checkpoint import load_checkpoint, load_state, save_checkpoint
@@ -209,6 +210,8 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
     run_dir = start_run(cfg)
 
     actor, value = build_networks(cfg)
+    set_precision(actor, cfg.precision)  # the collection policy too: the collector runs this actor
+    set_precision(value, cfg.precision)
     loss_module = make_loss(actor, value, cfg)
     # The estimator reads V(s) and V(s') that the loop writes with one plain call each.
     advantage = make_estimator(cfg.estimator, None, cfg.gamma, cfg.lmbda)

@@ -21,6 +21,7 @@ from afst_rl.cpu import configure_threads
 from afst_rl.envs.navigation import MODES
 from afst_rl.episodes import EvalSummary, run_episodes
 from afst_rl.modules import NetworkSpec
+from afst_rl.modules.precision import check_precision, resolve_precision
 from afst_rl.training.checkpoint import (
     CheckpointError,
     load_checkpoint,
@@ -70,6 +71,9 @@ class TrainConfig:
     resume: str | None = None
     threads: int = 0  # torch threads per process (0 = cores // concurrent processes)
     progress: bool = True
+    # fp32 | bf16: the networks' layers in bf16 autocast, float32 weights, optimisers and losses
+    # (afst_rl.modules.precision); a bf16 run on a CPU without bf16 kernels runs (and records) fp32
+    precision: str = "fp32"
 
     def __post_init__(self) -> None:
         if isinstance(self.action, dict):
@@ -172,9 +176,14 @@ SETTING_RULES: dict[str, tuple] = {
     "action.duration_cap": _number(0),
     "network.channels": _list_of(_integer(1)),
     "network.hidden": _integer(1),
-    "network.goal_hidden": _integer(1),
+    "network.goal_hidden": _integer(0),  # 0 = no goal MLP
     "network.map_size": _integer(1),
     "network.trail": _BOOL,
+    "network.kernels": _optional(_list_of(_integer(1))),
+    "network.stride": _integer(1),
+    "network.pool": _integer(1),
+    "network.map_hidden": _integer(0),
+    "network.hidden_layers": _integer(1),
     # PPOConfig
     "init_loc": _optional(_list_of(_number())),
     "init_log_std": _number(),
@@ -225,6 +234,19 @@ def check_settings(cfg) -> None:
         )
     if cfg.mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {cfg.mode!r}")
+    check_precision(cfg.precision)
+    net = cfg.network
+    if net.kernels is not None and len(net.kernels) != len(net.channels):
+        raise ValueError(
+            f"network.kernels must have one size per conv layer (network.channels has "
+            f"{len(net.channels)}), got {list(net.kernels)}; or null for 5, then 3s"
+        )
+    if net.cnn_output_size() < 1:
+        raise ValueError(
+            f"network.channels / kernels / stride / pool shrink the {net.map_size}-cell local map "
+            f"to nothing ({len(net.channels)} layers of stride {net.stride}, pool {net.pool}); "
+            "use fewer layers, stride 1 or no pooling"
+        )
     if cfg.logger not in LOGGERS:
         raise ValueError(f"logger must be one of {LOGGERS}, got {cfg.logger!r}")
     if cfg.scenario not in SCENARIOS:
@@ -237,6 +259,14 @@ def start_run(cfg: TrainConfig) -> Path:
     # The learner and any collector workers take turns (synchronous collection), so each may
     # use every core; an explicit threads= applies to all of them.
     configure_threads(cfg.threads, who="afst-train")
+    cfg.precision = resolve_precision(cfg.precision, who="afst-train")
+    if cfg.precision == "bf16":
+        print(
+            "afst-train: precision bf16 (network layers in bf16 autocast; float32 weights, "
+            "optimisers, log-probabilities and losses)",
+            file=sys.stderr,
+            flush=True,
+        )
     if wait_policy.spins() and wait_policy.spawns_workers(cfg.collector, cfg.workers):
         print(
             "afst-train: warning: OpenMP threads spin, so the learner's idle threads take cores "
