@@ -4,12 +4,32 @@ afst-export."""
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
 import numpy as np
 
 
+def one_line_errors(entry):
+    """A console entry point that reports bad input (a ValueError, a missing, truncated or
+    foreign checkpoint, an unreadable file) as one ``error: ...`` line on stderr and exit
+    status 2, as afst-train and afst-eval do, instead of a traceback."""
+
+    @functools.wraps(entry)
+    def run(*args, **kwargs):
+        from afst_rl.training.checkpoint import CheckpointError
+
+        try:
+            return entry(*args, **kwargs)
+        except (ValueError, CheckpointError, OSError) as err:
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+
+    return run
+
+
+@one_line_errors
 def bench(argv: list[str] | None = None) -> None:
     """afst-bench: simulator decisions/s (resets included, and step-only) and reset cost, or
     with --train the real training loop's decisions/s and where its time goes."""
@@ -34,6 +54,8 @@ def bench(argv: list[str] | None = None) -> None:
         "overrides", nargs="*", help="afst-train overrides for --train, e.g. preset=cpu seed=1"
     )
     a = p.parse_args(argv)
+    if min(a.sizes) < 1 or not a.seconds > 0:
+        p.error(f"--sizes must be >= 1 and --seconds > 0, got {a.sizes} and {a.seconds}")
     if a.overrides and not a.train:
         p.error(f"overrides {a.overrides} apply only with --train")
     if a.precision and not a.train:
@@ -79,6 +101,7 @@ def _scenario_from_args(a):
     return make_scenario(a.scenario)
 
 
+@one_line_errors
 def render(argv: list[str] | None = None) -> None:
     """afst-render: PNG of a map with the robot's path, planning points, start and goal."""
     from afst_rl.envs import NavigationEnv
@@ -100,6 +123,7 @@ def render(argv: list[str] | None = None) -> None:
     print(f"{path}  {scenario.name} seed {a.seed}: {title}")
 
 
+@one_line_errors
 def demo(argv: list[str] | None = None) -> None:
     """afst-demo: one episode per scenario with a policy, written as trajectory figures."""
     from afst_rl.envs import NavigationEnv
@@ -160,6 +184,7 @@ def evaluate() -> None:
     sys.exit(main())
 
 
+@one_line_errors
 def export() -> None:
     """afst-export checkpoint=... format=onnx|torchscript out=...: the policy's decision as a graph."""
     from afst_rl.deploy.export import main
@@ -167,6 +192,7 @@ def export() -> None:
     sys.exit(main())
 
 
+@one_line_errors
 def scenarios(argv: list[str] | None = None) -> None:
     """afst-scenarios: shortest collision-free paths of the paper's scenarios against its
     Table F, blocked straight lines, and a preview figure of a few episodes per scenario."""

@@ -87,6 +87,51 @@ def test_tasks_csv_error_through_afst_eval(tmp_path, monkeypatch, capsys):
     assert "row 2 (line 3), column 'yaw': 'nan' is not a finite number" in err
 
 
+@pytest.mark.parametrize(
+    "task, match",
+    [
+        ("-2.0,-0.5,0.0,-2.0,-0.5\n", r"task 1 \(row 2\): the start .* is 0.00 m from the goal"),
+        ("-2.0,-0.5,0.0,-1.8,-0.5\n", "0.20 m from the goal .* within the 0.3 m arrival radius"),
+    ],
+)
+def test_task_that_starts_at_its_goal_is_refused_with_its_row(
+    tmp_path, monkeypatch, capsys, task, match
+):
+    import re
+
+    path = tmp_path / "tasks.csv"
+    path.write_text(HEADER + GOOD + task)
+    rc, _, err = _eval(
+        monkeypatch,
+        capsys,
+        "method=dwa",
+        "scenario=from_map",
+        f"map={MAP}",
+        f"tasks={path}",
+        "episodes=2",
+        f"output_dir={tmp_path / 'out'}",
+    )
+    assert rc == 2 and "Traceback" not in err and re.search(match, err), err
+
+
+def test_start_and_goal_with_tasks_are_refused(tmp_path, monkeypatch, capsys):
+    path = tmp_path / "tasks.csv"
+    path.write_text(HEADER + GOOD)
+    rc, _, err = _eval(
+        monkeypatch,
+        capsys,
+        "method=dwa",
+        "scenario=from_map",
+        f"map={MAP}",
+        f"tasks={path}",
+        "start=[-2.0,-0.5,0]",
+        "goal=[1.8,0.5]",
+        "episodes=2",
+        f"output_dir={tmp_path / 'out'}",
+    )
+    assert rc == 2 and "either tasks= (a file of start/goal rows) or start= and goal=" in err
+
+
 # ------------------------------------------------------------------------------ afst-eval
 def test_every_scenario_is_checked_before_any_episode_runs(tmp_path, monkeypatch, capsys):
     import afst_rl.episodes

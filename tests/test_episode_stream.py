@@ -97,3 +97,34 @@ def test_distance_field_is_canonical():
             np.float32
         )
         np.testing.assert_array_equal(ep.grid_map.distance, want)
+
+
+def _stream_hash(env: NavigationEnv, episodes: int, reseed_at: int | None = None) -> str:
+    """SHA-256 over the first observations, poses, goals, indices and clearance fields of the
+    ``episodes`` episodes that full resets hand out, with an optional re-seed (seed 5) part way."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    seen = 0
+    td = env.reset()
+    while seen < episodes:
+        for key in OBS:
+            digest.update(td[key].numpy().tobytes())
+        for ep in env.episodes:
+            digest.update(np.ascontiguousarray(ep.grid_map.clearance).tobytes())
+        seen += env.num_envs
+        if reseed_at is not None and seen == reseed_at:
+            env.set_seed(5)
+        td = env.reset()
+    return digest.hexdigest()
+
+
+@pytest.mark.parametrize("name", ["sparse", "spiral"])
+def test_episode_worker_thread_gives_the_inline_episodes(name):
+    """100 episodes (and 100 more after a re-seed, which drops the worker's outdated block) are
+    the same, bit for bit, whether the next block is drawn in the worker thread or inline."""
+    inline = NavigationEnv(name, num_envs=20, seed=3, draw_in_thread=False)
+    worker = NavigationEnv(name, num_envs=20, seed=3, draw_in_thread=True)
+    assert _stream_hash(inline, 100, reseed_at=60) == _stream_hash(worker, 100, reseed_at=60)
+    assert inline._pending is None and worker._pending is not None  # the worker did draw ahead
+    assert worker._drawer is not None and inline._drawer is None

@@ -94,6 +94,11 @@ def test_from_map_tasks_csv(tmp_path):
         (["method=dwa", "max_sim_time=soon"], "max_sim_time must be a number of seconds"),
         (["method=dwa", "max_sim_time=1" + "0" * 400], "max_sim_time must be a positive, finite"),
         (["method=dwa", "scenario=nowhere"], "unknown scenario"),
+        (["method=dwa", "sample=maybe"], "sample must be true or false, got 'maybe'"),
+        (["method=dwa", "sample=no"], "sample must be true or false, got 'no'"),
+        (["method=dwa", "sample='false'"], "sample must be true or false, got 'false'"),
+        (["method=dwa", "sample=1"], "sample must be true or false, got 1"),
+        (["method=dwa", "precision=fp16"], "precision must be one of ('fp32', 'bf16')"),
     ],
 )
 def test_bad_input_is_a_clear_error(tmp_path, capsys, args, message):

@@ -109,10 +109,13 @@ def test_cli_exports_checks_and_times(tmp_path, capsys):
         (["checkpoint"], "expected key=value"),
         (["colour=red"], "expected key=value"),
         (["threads=0"], "threads must be >= 1"),
+        (["threads=two"], "threads must be an integer, got 'two'"),
+        (["tolerance=tight"], "tolerance must be a number, got 'tight'"),
+        (["runs=-1"], "runs must be >= 0"),
     ],
 )
 def test_cli_bad_arguments(argv, match):
-    with pytest.raises(SystemExit, match=match):
+    with pytest.raises(ValueError, match=match):
         parse_overrides(argv)
 
 

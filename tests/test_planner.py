@@ -141,11 +141,26 @@ def test_coarser_scans_take_the_nearest_reading(planner):
         (LaserScan(np.ones(90), -math.pi / 2, 0.0, 4.0), "non-zero angle_increment"),
         # a rear-facing 180 deg scan covers as many degrees, but not the ones ahead
         (LaserScan(np.ones(180), math.pi / 2, math.pi / 180, 4.0), "field of view"),
+        # 720 readings 1 deg apart: two turns, which would wrap onto the same sectors
+        (LaserScan(np.ones(720), -math.pi, math.pi / 180, 4.0), "full turn or more"),
+        # angle_max says 180 deg, but 360 readings 1 deg apart reach 359 deg
+        (
+            LaserScan(np.ones(360), -math.pi / 2, math.pi / 180, 4.0, angle_max=math.pi / 2),
+            "angle_max 1.5708 rad does not match",
+        ),
     ],
 )
 def test_refused_scans(planner, scan, match):
     with pytest.raises(ValueError, match=match):
         planner.resample(scan)
+
+
+def test_angle_max_of_either_ros_convention_is_accepted(planner):
+    """Drivers write angle_max as the last reading's angle, or one increment past it."""
+    inc = math.pi / 89
+    for angle_max in (math.pi / 2, math.pi / 2 + inc):
+        scan = LaserScan(np.ones(90), -math.pi / 2, inc, 4.0, angle_max=angle_max)
+        assert planner.resample(scan).shape == (90,)
 
 
 def test_bad_goal(planner):

@@ -47,6 +47,115 @@ def test_resume_keeps_the_runs_settings_and_folder_and_prints_the_overrides(tmp_
     assert "num_envs" not in out
 
 
+def _weights(path) -> dict:
+    ckpt = load_checkpoint(path)
+    return {k: v for part in ("policy", "value") if part in ckpt for k, v in ckpt[part].items()}
+
+
+@pytest.mark.parametrize(
+    "overrides, moved",
+    [((), True), (("policy_lr=1e-12", "value_lr=1e-12"), False)],
+    ids=["own-lr", "tiny-lr"],
+)
+def test_resumed_learning_rates_take_effect(tmp_path, cli, overrides, moved):
+    """The optimiser state restored from last.pt carries the saved rate; a resume's policy_lr
+    and value_lr must replace it: at 1e-12 the weights stay put, at the run's own they move."""
+    run = tmp_path / "r"
+    rc, _, err = cli(*TINY_ARGS, "total_frames=64", f"hydra.run.dir={run}")
+    assert rc == 0, err
+    before = _weights(run / "last.pt")
+    rc, _, err = cli(f"resume={run / 'last.pt'}", "total_frames=128", *overrides)
+    assert rc == 0, err
+    after = _weights(run / "last.pt")
+    change = max(float((after[k] - before[k]).abs().max()) for k in before)
+    assert (change > 1e-5) if moved else (change < 1e-9), change
+
+
+def test_resumed_q_lr_takes_effect(tmp_path):
+    from afst_rl.modules import NetworkSpec
+
+    kw = dict(
+        method="sddqn",
+        action=ActionConfig(kind="discrete"),
+        num_envs=8,
+        frames_per_batch=64,
+        batch_size=16,
+        updates_per_batch=2,
+        eval_every=1000,
+        checkpoint_every=1,
+        progress=False,
+        threads=1,
+        network=NetworkSpec(channels=(4, 4), hidden=16, goal_hidden=8),
+    )
+    run = tmp_path / "q"
+    train(DQNConfig(run_dir=str(run), total_frames=256, **kw))
+    before = load_checkpoint(run / "last.pt")["policy"]
+    resumed = DQNConfig(
+        run_dir=str(run), total_frames=384, q_lr=1e-12, resume=str(run / "last.pt"), **kw
+    )
+    train(resumed)
+    after = load_checkpoint(run / "last.pt")
+    assert after["counters"]["frames"] == 384
+    assert max(float((after["policy"][k] - v).abs().max()) for k, v in before.items()) < 1e-9
+    assert {g["lr"] for g in after["q_opt"]["param_groups"]} == {1e-12}
+
+
+def _other_value(name: str, value):
+    """A valid value of setting ``name`` other than ``value`` (for the resume test below)."""
+    choices = {
+        "collector": "multisync",
+        "logger": "tensorboard",
+        "precision": "bf16",
+        "scenario": "dense",
+        "ray_address": "auto",
+        "max_wall_time": 99.0,
+        "minibatch_size": 16,
+        "frames_per_batch": 128,
+        "num_envs": 16,
+    }
+    if name in choices:
+        return choices[name]
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int):
+        return value + 1
+    if isinstance(value, float):
+        return value / 2 if value else 0.5
+    raise AssertionError(f"no alternative value for {name}={value!r}")
+
+
+@pytest.mark.parametrize("algorithm", ["ppo", "dqn"])
+def test_every_setting_a_resume_accepts_reaches_the_resumed_config(tmp_path, algorithm):
+    """Each top-level setting not fixed on resume, changed on resume, is the resumed run's."""
+    from afst_rl.training.cli import resumed_config
+    from afst_rl.training.run import FIXED_ON_RESUME
+
+    cls = PPOConfig if algorithm == "ppo" else DQNConfig
+    run = tmp_path / "r"
+    base = tiny_config(run, total_frames=64).to_dict()
+    if algorithm == "dqn":
+        base = {**base, "method": "sddqn", "algorithm": "dqn", "action": {"kind": "discrete"}}
+    saved = cls.from_dict(base)
+    from afst_rl.training.checkpoint import save_checkpoint
+    from afst_rl.training.run import new_counters, run_record
+
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps(saved.to_dict()))
+    save_checkpoint(
+        run / "last.pt", {**run_record(saved), "policy": {}, "counters": new_counters()}
+    )
+    skip = set(FIXED_ON_RESUME) | {"run_dir", "resume", "action", "network", "workers"}
+    names = [n for n in cls.__dataclass_fields__ if n not in skip]
+    assert len(names) >= 25
+    for name in names:
+        new = _other_value(name, getattr(saved, name))
+        changes = {name: new}
+        if name == "collector":
+            changes["workers"] = 2
+        cfg = resumed_config(str(run / "last.pt"), changes, str(run)).config
+        assert getattr(cfg, name) == new, name
+
+
 def test_resume_with_no_override_says_so(tmp_path, cli):
     run = tmp_path / "r"
     train(tiny_config(run, total_frames=64))
@@ -105,6 +214,12 @@ def test_resume_of_a_checkpoint_outside_a_run_folder_needs_a_folder(tmp_path, cl
     assert not (shipped / "last.pt").exists()
 
 
+def test_resume_of_a_missing_checkpoint_says_not_found(tmp_path, cli):
+    rc, _, err = cli(f"resume={tmp_path / 'nowhere' / 'last.pt'}")
+    assert rc == 2 and "checkpoint not found" in err and str(tmp_path / "nowhere") in err
+    assert "run folder" not in err
+
+
 def test_train_refuses_another_methods_checkpoint(tmp_path):
     run = tmp_path / "afst"
     train(tiny_config(run, total_frames=64))
@@ -130,6 +245,56 @@ def test_fresh_run_does_not_overwrite_a_finished_one(tmp_path):
     with pytest.raises(CheckpointError, match="already holds a run.*resume="):
         train(tiny_config(run, total_frames=64))
     assert (run / "last.pt").read_bytes() == before
+
+
+@pytest.mark.parametrize("keep", ["best.pt", "config.json"])
+def test_fresh_run_refuses_a_folder_with_any_checkpoint_or_config(tmp_path, cli, keep):
+    """A folder with a best.pt but no last.pt (or only a config.json) is a run too: a fresh
+    start there is refused, before anything (config.json, logs, .hydra/) is rewritten."""
+    run = tmp_path / "r"
+    rc, _, err = cli(*TINY_ARGS, "total_frames=64", "seed=1", f"hydra.run.dir={run}")
+    assert rc == 0, err
+    (run / "best.pt").write_bytes((run / "last.pt").read_bytes())
+    (run / "last.pt").unlink()
+    if keep == "config.json":
+        (run / "best.pt").unlink()
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    assert run / ".hydra" / "overrides.yaml" in before
+    rc, _, err = cli(*TINY_ARGS, "total_frames=64", "seed=2", f"hydra.run.dir={run}")
+    assert rc == 2 and f"already holds a run ({keep}" in err, err
+    after = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    assert after == before  # .hydra/ included: the refused run wrote nothing
+
+
+def test_resume_auto_restarts_a_start_without_checkpoint_but_not_one_with_best_pt(tmp_path, cli):
+    run = tmp_path / "job"
+    rc, _, err = cli(*TINY_ARGS, "total_frames=64", f"hydra.run.dir={run}")
+    assert rc == 0, err
+    (run / "last.pt").unlink()  # as if it died before its first checkpoint
+    rc, out, err = cli(*TINY_ARGS, "total_frames=64", "resume=auto", f"hydra.run.dir={run}")
+    assert rc == 0, err
+    assert "holds no checkpoint, only the config.json" in out and (run / "last.pt").is_file()
+    (run / "best.pt").write_bytes((run / "last.pt").read_bytes())
+    (run / "last.pt").unlink()
+    rc, _, err = cli(*TINY_ARGS, "total_frames=64", "resume=auto", f"hydra.run.dir={run}")
+    assert rc == 2 and "already holds a run (best.pt, config.json)" in err
+
+
+def test_hydra_files_are_written_for_a_run_that_starts(tmp_path, cli):
+    import yaml
+
+    run = tmp_path / "r"
+    rc, _, err = cli(*TINY_ARGS, "total_frames=64", "seed=4", f"hydra.run.dir={run}")
+    assert rc == 0, err
+    assert "seed=4" in yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text())
+    assert yaml.safe_load((run / ".hydra" / "config.yaml").read_text())["seed"] == 4
+    hydra_node = yaml.safe_load((run / ".hydra" / "hydra.yaml").read_text())["hydra"]
+    assert hydra_node["output_subdir"] == ".hydra"
+    rc, _, err = cli(
+        *TINY_ARGS, "total_frames=64", "hydra.output_subdir=null", f"hydra.run.dir={tmp_path / 'n'}"
+    )
+    assert rc == 0, err
+    assert (tmp_path / "n" / "last.pt").is_file() and not (tmp_path / "n" / ".hydra").exists()
 
 
 # ------------------------------------------------------------------------------ checkpoint files

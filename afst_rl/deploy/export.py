@@ -182,24 +182,30 @@ DEFAULTS = {
 
 
 def parse_overrides(argv: list[str]) -> dict:
-    """``key=value`` arguments over :data:`DEFAULTS`, with errors that name the valid keys."""
+    """``key=value`` arguments over :data:`DEFAULTS`; a ValueError that names the key (and the
+    valid keys) for anything else."""
     args = dict(DEFAULTS)
     for item in argv:
         key, sep, value = item.partition("=")
         if not sep or key not in DEFAULTS:
-            raise SystemExit(
-                f"afst-export: expected key=value with key in {sorted(DEFAULTS)}, got {item!r}"
-            )
-        if key in ("verify", "threads", "runs"):
-            args[key] = int(value)
-        elif key == "tolerance":
-            args[key] = float(value)
-        else:
-            args[key] = value
+            raise ValueError(f"expected key=value with key in {sorted(DEFAULTS)}, got {item!r}")
+        try:
+            if key in ("verify", "threads", "runs"):
+                args[key] = int(value)
+            elif key == "tolerance":
+                args[key] = float(value)
+            else:
+                args[key] = value
+        except ValueError:
+            kind = "a number" if key == "tolerance" else "an integer"
+            raise ValueError(f"{key} must be {kind}, got {value!r}") from None
     if args["format"] not in FORMATS:
-        raise SystemExit(f"afst-export: format must be one of {FORMATS}, got {args['format']!r}")
+        raise ValueError(f"format must be one of {FORMATS}, got {args['format']!r}")
     if args["threads"] < 1:
-        raise SystemExit(f"afst-export: threads must be >= 1, got {args['threads']}")
+        raise ValueError(f"threads must be >= 1, got {args['threads']}")
+    for key in ("verify", "runs"):
+        if args[key] < 0:
+            raise ValueError(f"{key} must be >= 0, got {args[key]}")
     return args
 
 

@@ -53,6 +53,8 @@ class LaserScan:
         angle_increment: angle between consecutive readings [rad] (negative: clockwise scan).
         range_max: largest valid range of the sensor [m].
         range_min: smallest valid range of the sensor [m]. Defaults to 0.
+        angle_max: angle of the last reading [rad], checked against ``angle_min``,
+            ``angle_increment`` and the number of readings when given. Defaults to None.
     """
 
     ranges: Sequence[float] | np.ndarray
@@ -60,6 +62,7 @@ class LaserScan:
     angle_increment: float
     range_max: float
     range_min: float = 0.0
+    angle_max: float | None = None
 
 
 class Command(NamedTuple):
@@ -142,6 +145,23 @@ class Planner:
                 f"laser scan needs a finite angle_min and a non-zero angle_increment, got "
                 f"angle_min={angle_min}, angle_increment={inc}"
             )
+        span = abs(inc) * (ranges.size - 1)  # [rad] from the first reading to the last
+        if span >= 2 * math.pi - 1e-9:
+            raise ValueError(
+                f"laser scan of {ranges.size} readings {math.degrees(inc):.3f} deg apart spans "
+                f"{math.degrees(span):.1f} deg, a full turn or more, so readings would wrap onto "
+                "the same directions; check angle_increment against the number of ranges"
+            )
+        angle_max = getattr(scan, "angle_max", None)
+        if angle_max is not None:
+            last = angle_min + inc * (ranges.size - 1)
+            if not (math.isfinite(float(angle_max)) and abs(last - angle_max) <= abs(inc) + 1e-6):
+                raise ValueError(
+                    f"laser scan's angle_max {float(angle_max):.4f} rad does not match its "
+                    f"{ranges.size} readings from angle_min {angle_min:.4f} in steps of "
+                    f"{inc:.6f} rad (the last reading is at {last:.4f}); check the scan's "
+                    "angle_increment and length"
+                )
         if not range_max >= self.laser_range:
             raise ValueError(
                 f"laser scan range_max {range_max} m is shorter than the {self.laser_range} m "

@@ -8,6 +8,7 @@ The executed time tau is emitted as ``("next", "duration")``.
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,7 +87,9 @@ class NavigationEnv(EnvBase):
     Episodes: every reset of a robot takes the next index of the scenario's stream fixed by
     ``seed`` (robots in order), so the same seed gives the same episodes. They are drawn ahead
     in blocks of ``min(PREFETCH, num_envs)`` whose first observations are computed in one batch;
-    what a robot gets does not depend on the block size.
+    what a robot gets does not depend on the block size. With ``draw_in_thread`` the block after
+    the one in use is drawn (layouts, start/goal pairs, clearance fields: numpy and OpenCV,
+    which release the GIL) by a worker thread while the robots drive; the episodes are the same.
 
     Args:
         scenario: scenario name or instance. Defaults to "sparse".
@@ -101,6 +104,7 @@ class NavigationEnv(EnvBase):
         n_beams: laser beams over 180 deg. Defaults to 90. laser_range: [m]. Defaults to 3.0.
         goal_radius: arrival radius [m]. Defaults to 0.3.
         max_duration: largest accepted d [s]. Defaults to 4.0.
+        draw_in_thread: draw the next block of episodes in a worker thread. Defaults to True.
         scenario_kwargs: passed to the scenario constructor when ``scenario`` is a name.
     """
 
@@ -138,6 +142,7 @@ class NavigationEnv(EnvBase):
         max_duration: float = 4.0,
         scenario_kwargs: dict | None = None,
         device: str = "cpu",
+        draw_in_thread: bool = True,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -178,6 +183,10 @@ class NavigationEnv(EnvBase):
         self.episodes: list[Episode | None] = [None] * num_envs
         self._ahead: dict | None = None  # the block of episodes drawn ahead (see _fetch)
         self._ahead_fields: torch.Tensor | None = None  # [B, 1, H, W] kept for their fields
+        self.draw_in_thread = bool(draw_in_thread)
+        self._drawer: ThreadPoolExecutor | None = None  # the worker thread, started on first use
+        # ((seed, first index, count), the worker's draw of those episodes), or None
+        self._pending: tuple[tuple[int, int, int], Future] | None = None
         self._make_specs()
         self._init_state()
 
@@ -308,7 +317,7 @@ class NavigationEnv(EnvBase):
         observations in one batch: one laser and local-map pass for the block instead of one per
         reset. Their fields go to a buffer kept between blocks (a fresh multi-MB tensor costs
         more in page faults than the copy)."""
-        episodes = self.scenario.episodes(self.seed, count, self._next_episode)
+        episodes = self._drawn(count)
         for ep in episodes:
             if ep.grid_map.shape != self.scenario.map_shape:
                 raise ValueError(
@@ -334,6 +343,35 @@ class NavigationEnv(EnvBase):
             "goal_local": goal_local,
             "next": 0,  # first row not handed out yet
         }
+
+    def _draw(self, seed: int, first: int, count: int) -> list:
+        """Episodes ``first .. first + count - 1`` of stream ``seed``, clearance fields computed."""
+        episodes = self.scenario.episodes(seed, count, first)
+        for ep in episodes:
+            ep.grid_map.clearance  # noqa: B018 - computed (and cached) here, off the hot path
+        return episodes
+
+    def _drawn(self, count: int) -> list:
+        """The ``count`` episodes that follow those handed out: the worker's draw when it drew
+        these, else drawn here. Then the worker starts on the block after them. Only one thread
+        draws at a time (an outdated draw is waited for and dropped), so the scenario's caches
+        see one caller."""
+        key = (self.seed, self._next_episode, count)
+        pending, self._pending = self._pending, None
+        if pending is not None and pending[0] == key:
+            episodes = pending[1].result()
+        else:
+            if pending is not None:
+                pending[1].exception()  # wait; its episodes (or error) are not the ones needed
+            episodes = self._draw(*key)
+        # a stand-in scenario that hands out queued episodes (NavigationVectorEnv) draws nothing
+        # ahead of what it is asked for
+        if self.draw_in_thread and isinstance(self.scenario, Scenario):
+            if self._drawer is None:
+                self._drawer = ThreadPoolExecutor(1, thread_name_prefix="afst-episodes")
+            ahead = (self.seed, self._next_episode + count, count)
+            self._pending = (ahead, self._drawer.submit(self._draw, *ahead))
+        return episodes
 
     def _load_episodes(self, idx: torch.Tensor) -> None:
         """Put robots ``idx`` (in order) into the next episodes of the stream, observed."""

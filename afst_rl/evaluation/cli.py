@@ -85,6 +85,8 @@ def batch_invariant(policy, min_batch: int = MIN_POLICY_BATCH):
     return padded
 
 
+BOOLEAN_KEYS = ("sample",)  # afst-eval's true/false settings (Hydra's true/false only)
+
 TASK_COLUMNS = ("x", "y", "yaw", "goal_x", "goal_y")  # [m, m, rad, m, m], world frame
 
 
@@ -156,6 +158,13 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
             kind = "a non-negative" if low == 0 else "a positive"
             raise ValueError(f"{key} must be {kind} integer, got {value!r}")
+    for key in BOOLEAN_KEYS:
+        value = cfg.get(key)
+        if not isinstance(value, bool):
+            raise ValueError(
+                f"{key} must be true or false, got {value!r} (a {type(value).__name__}); "
+                f"write {key}=true or {key}=false, unquoted"
+            )
     names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
     if not names:
         raise ValueError("no scenario to evaluate: set scenario=NAME or scenarios=[NAME,...]")

@@ -19,6 +19,7 @@ from pathlib import Path
 import torch
 
 CHECKPOINT_VERSION = 1
+SHIPPED = Path(__file__).resolve().parents[2] / "checkpoints"  # the repository's trained policies
 
 
 class CheckpointError(RuntimeError):
@@ -52,8 +53,10 @@ def load_checkpoint(path: str | Path) -> dict:
     """Load a checkpoint with ``weights_only=True``; clear errors for missing or foreign files."""
     path = Path(path)
     if not path.is_file():
+        where = "" if path.is_absolute() else f", looked for {path.resolve()}"
         raise CheckpointError(
-            f"checkpoint not found: '{path}' (train one with afst-train, or use checkpoints/afst.pt)"
+            f"checkpoint not found: '{path}'{where}; train one with afst-train, or point at a "
+            f"shipped one: checkpoint={SHIPPED / 'afst.pt'}"
         )
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
@@ -87,3 +90,13 @@ def load_state(module: torch.nn.Module, state: dict, what: str, path: str | Path
             f"checkpoint {path} does not fit the {what} network: the architecture differs "
             f"(check method/ablation/network settings against the checkpoint's config). {' '.join(first)}"
         ) from err
+
+
+def load_optimizer(optimizer: torch.optim.Optimizer, state: dict, lr: float) -> None:
+    """Restore an optimiser's state from a checkpoint (Adam's moments and step counts) with the
+    learning rate ``lr`` of the run that continues: the saved state carries the rate it was
+    saved with, which would silently undo a resumed run's new ``policy_lr`` / ``value_lr`` /
+    ``q_lr``."""
+    optimizer.load_state_dict(state)
+    for group in optimizer.param_groups:
+        group["lr"] = lr

@@ -213,13 +213,61 @@ def _resume_arguments(args: list[str]) -> list[str]:
     return [*args, f"hydra.run.dir='{folder}'", "hydra.output_subdir=null"]
 
 
+def _own_hydra_subdir(args: list[str]) -> tuple[list[str], str | None]:
+    """(args with ``hydra.output_subdir=null``, the subfolder Hydra would have written its
+    config.yaml / hydra.yaml / overrides.yaml to: ".hydra", the command line's, or None).
+
+    afst-train writes those files itself once the run's checks pass, so a refused run leaves
+    the folder it was refused for as it was (Hydra writes them before the task starts)."""
+    subdir: str | None = ".hydra"
+    kept = []
+    for arg in args:
+        if arg.startswith("hydra.output_subdir="):
+            value = arg.split("=", 1)[1].strip("'\"")
+            subdir = None if value in ("null", "None", "") else value
+        else:
+            kept.append(arg)
+    return [*kept, "hydra.output_subdir=null"], subdir
+
+
+def _save_hydra_files(cfg, hydra_cfg, run_dir: str, subdir: str | None) -> None:
+    """Write Hydra's three files of a job (config.yaml, hydra.yaml, overrides.yaml) into
+    ``run_dir/subdir``, as Hydra itself would have (nothing when ``subdir`` is None)."""
+    from omegaconf import OmegaConf, open_dict
+
+    if subdir is None:
+        return
+    folder = Path(run_dir) / subdir
+    folder.mkdir(parents=True, exist_ok=True)
+    hydra_node = OmegaConf.create({"hydra": OmegaConf.to_container(hydra_cfg)})
+    with open_dict(hydra_node):
+        hydra_node.hydra.output_subdir = subdir
+    (folder / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    (folder / "hydra.yaml").write_text(OmegaConf.to_yaml(hydra_node))
+    (folder / "overrides.yaml").write_text(OmegaConf.to_yaml(hydra_cfg.overrides.task))
+
+
+def _forget_checkpointless_start(run_dir: str) -> None:
+    """resume=auto in a folder with no checkpoint: the config.json of a start that died before
+    its first checkpoint holds nothing to continue, so it is removed (and said) before the fresh
+    run; a folder with a checkpoint but no last.pt is refused by the fresh run's check."""
+    folder = Path(run_dir)
+    if (folder / "config.json").is_file() and not list(folder.glob("*.pt")):
+        (folder / "config.json").unlink()
+        print(
+            f"afst-train: resume=auto: {folder} holds no checkpoint, only the config.json of a "
+            "start that died before its first one; starting afresh",
+            flush=True,
+        )
+
+
 def main(argv: list[str] | None = None) -> int:
     import hydra
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import DictConfig
 
     from afst_rl.training.checkpoint import CheckpointError
-    from afst_rl.training.run import stop_reason
+    from afst_rl.training.run import check_fresh_run_dir, stop_reason
     from afst_rl.training.train import train
 
     if not CONF_DIR.is_dir():
@@ -229,7 +277,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     status = {"code": 0}
-    args = _resume_arguments(list(sys.argv[1:] if argv is None else argv))
+    args, subdir = _own_hydra_subdir(
+        _resume_arguments(list(sys.argv[1:] if argv is None else argv))
+    )
     run_dir_given = any(a.startswith("hydra.run.dir=") for a in (argv or sys.argv[1:]))
 
     @hydra.main(config_path=str(CONF_DIR), config_name="train", version_base="1.3")
@@ -243,8 +293,16 @@ def main(argv: list[str] | None = None) -> int:
                     print(
                         f"afst-train: resume=auto: no last.pt in {run_dir}, a fresh run", flush=True
                     )
+                    _forget_checkpointless_start(run_dir)
                 tc = config_from_hydra(cfg, run_dir, task)
+                check_fresh_run_dir(run_dir)  # before anything is written there
+                _save_hydra_files(cfg, hydra_cfg, run_dir, subdir)
             else:
+                if not Path(resume).is_file():
+                    raise ValueError(
+                        f"resume={resume}: checkpoint not found (looked for "
+                        f"{Path(resume).resolve()}); resume from a run's last.pt"
+                    )
                 in_run_folder = (Path(resume).parent / "config.json").is_file()
                 if cfg.resume != AUTO and not run_dir_given and not in_run_folder:
                     raise ValueError(
@@ -253,6 +311,8 @@ def main(argv: list[str] | None = None) -> int:
                     )
                 changes = explicit_settings(cfg, task, hydra_cfg.runtime.choices)
                 tc, saved, counters, changes = resumed_config(resume, changes, run_dir, task)
+                if not (Path(run_dir) / str(subdir or ".hydra")).exists():
+                    _save_hydra_files(cfg, hydra_cfg, run_dir, subdir)  # a fork's new folder
                 done = stop_reason(tc, counters)
                 if done is None or cfg.resume != AUTO:  # a sweep's finished job: one line
                     print(resume_report(tc.resume, run_dir, saved, changes, counters), flush=True)

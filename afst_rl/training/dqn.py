@@ -27,6 +27,7 @@ from afst_rl.modules.precision import set_precision
 from afst_rl.training.checkpoint import (
     CheckpointError,
     load_checkpoint,
+    load_optimizer,
     load_state,
     save_checkpoint,
 )
@@ -102,7 +103,7 @@ def train_dqn(cfg: DQNConfig) -> dict:
             else loss_module.value_network_params.data
         )
         loss_module.target_value_network_params.data.update_(target)
-        optimizer.load_state_dict(ckpt["q_opt"])
+        load_optimizer(optimizer, ckpt["q_opt"], cfg.q_lr)
         counters.update(ckpt["counters"])
         greedy.step(counters["frames"])
 

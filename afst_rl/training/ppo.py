@@ -24,7 +24,12 @@ from afst_rl.modules.networks import observation_keys
 from afst_rl.modules.precision import set_precision
 from afst_rl.objectives import ESTIMATORS, make_estimator
 from afst_rl.objectives.shaping import add_potential_shaping
-from afst_rl.training.checkpoint import load_checkpoint, load_state, save_checkpoint
+from afst_rl.training.checkpoint import (
+    load_checkpoint,
+    load_optimizer,
+    load_state,
+    save_checkpoint,
+)
 from afst_rl.training.collect import batch_stats, make_collector
 from afst_rl.training.logging import make_logger
 from afst_rl.training.run import (
@@ -223,8 +228,8 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
         ckpt = load_checkpoint(cfg.resume)
         load_state(actor, ckpt["policy"], "policy", cfg.resume)
         load_state(value, ckpt["value"], "value", cfg.resume)
-        policy_opt.load_state_dict(ckpt["policy_opt"])
-        value_opt.load_state_dict(ckpt["value_opt"])
+        load_optimizer(policy_opt, ckpt["policy_opt"], cfg.policy_lr)
+        load_optimizer(value_opt, ckpt["value_opt"], cfg.value_lr)
         counters.update(ckpt["counters"])
         torch.manual_seed(cfg.seed + counters["epoch"])
 

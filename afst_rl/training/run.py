@@ -279,17 +279,43 @@ def start_run(cfg: TrainConfig) -> Path:
     run_dir.mkdir(parents=True, exist_ok=True)
     for stray in remove_stray_temporaries(run_dir):
         print(f"afst-train: removed {stray}, left by a save that was interrupted", flush=True)
-    if not cfg.resume and (run_dir / "last.pt").exists():
-        raise CheckpointError(
-            f"{run_dir} already holds a run (last.pt): continue it with resume={run_dir / 'last.pt'}, "
-            "or start the new run in another folder (hydra.run.dir=... / run_dir=...)"
-        )
+    if not cfg.resume:
+        check_fresh_run_dir(run_dir)
     if not cfg.resume and (run_dir / "logs").is_dir():
         # the scalars of an earlier start here that died before its first last.pt (a sweep
         # rerun with resume=auto starts such a job afresh): the CSV logger would append to them
         rewind_logs(run_dir, 0)
     (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
     return run_dir
+
+
+def run_files(run_dir: str | Path) -> list[str]:
+    """The files of a run in ``run_dir`` that a fresh run would overwrite: its checkpoints
+    (``*.pt``) and its ``config.json``, by name."""
+    run_dir = Path(run_dir)
+    found = sorted(p.name for p in run_dir.glob("*.pt"))
+    return found + (["config.json"] if (run_dir / "config.json").is_file() else [])
+
+
+def check_fresh_run_dir(run_dir: str | Path) -> None:
+    """A CheckpointError when ``run_dir`` holds a run (:func:`run_files`): a fresh run there
+    would overwrite it. It names the files and how to continue the run or start elsewhere."""
+    found = run_files(run_dir)
+    if not found:
+        return
+    run_dir = Path(run_dir)
+    last = run_dir / "last.pt"
+    how = (
+        f"continue it with resume={last}"
+        if last.is_file()
+        else "resume from one of its checkpoints with resume=<path>"
+        if any(name.endswith(".pt") for name in found)
+        else "delete its config.json if that start is of no use"
+    )
+    raise CheckpointError(
+        f"{run_dir} already holds a run ({', '.join(found)}): {how}, or start the new run in "
+        "another folder (hydra.run.dir=... / run_dir=...)"
+    )
 
 
 def run_record(cfg: TrainConfig) -> dict:

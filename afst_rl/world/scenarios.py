@@ -44,6 +44,7 @@ from __future__ import annotations
 import math
 import zlib
 from abc import ABC, abstractmethod
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
@@ -293,7 +294,8 @@ class _DrawnScenario(Scenario):
                 f"episodes_per_layout must be a positive integer, got {episodes_per_layout!r}"
             )
         self.episodes_per_layout = episodes_per_layout
-        self._blocks: dict[tuple[int, int], list[Episode]] = {}
+        # (seed, block) -> its episodes, oldest first; popitem(last=False) evicts atomically
+        self._blocks: OrderedDict[tuple[int, int], list[Episode]] = OrderedDict()
 
     @property
     def map_shape(self) -> tuple[int, int]:
@@ -374,7 +376,7 @@ class _DrawnScenario(Scenario):
         if episodes is None:
             episodes = self._draw_block(*key)
             if len(self._blocks) >= BLOCK_CACHE:
-                self._blocks.pop(next(iter(self._blocks)))
+                self._blocks.popitem(last=False)
             self._blocks[key] = episodes
         return episodes[offset]
 
@@ -570,6 +572,7 @@ class FromMap(Scenario):
 
     name = "from_map"
     shares_map = True
+    ARRIVAL_RADIUS = 0.3  # [m] the env's goal_radius: a task must start farther from its goal
 
     def __init__(
         self,
@@ -587,6 +590,11 @@ class FromMap(Scenario):
         self.min_goal_distance = float(min_goal_distance)
         if (start is None) != (goal is None):
             raise ValueError("from_map: give both start=[x, y, yaw] and goal=[x, y], or neither")
+        if tasks is not None and start is not None:
+            raise ValueError(
+                "from_map: give either tasks= (a file of start/goal rows) or start= and goal= "
+                "(one task), not both"
+            )
         if tasks is None and start is not None:
             tasks = [[*_as_floats(start, 3, "start"), *_as_floats(goal, 2, "goal")]]
         self.tasks = None
@@ -599,6 +607,14 @@ class FromMap(Scenario):
             for i, t in enumerate(tasks):
                 grid_map.check_pose(t[:2], self._clear, what=f"task {i} start")
                 grid_map.check_pose(t[3:5], self._clear, what=f"task {i} goal")
+                gap = float(np.hypot(t[3] - t[0], t[4] - t[1]))
+                if gap <= self.ARRIVAL_RADIUS:
+                    raise ValueError(
+                        f"task {i} (row {i + 1}): the start ({t[0]:.2f}, {t[1]:.2f}) is {gap:.2f} m from the "
+                        f"goal ({t[3]:.2f}, {t[4]:.2f}), within the {self.ARRIVAL_RADIUS} m "
+                        "arrival radius, so the episode would score a success after one "
+                        "decision; move the start or the goal"
+                    )
                 if not grid_map.reachable(t[:2], t[3:5], self._clear):
                     raise MapError(
                         f"task {i}: the goal ({t[3]:.2f}, {t[4]:.2f}) cannot be reached from the start ({t[0]:.2f}, {t[1]:.2f}) by a robot of radius {self.robot_radius} m"
