@@ -16,6 +16,10 @@ defaults:
 
 seed: 0
 scenario: sparse
+map: null  # scenario=from_map: a ROS map YAML (or a gray image) to train on
+map_resolution: 0.05  # [m/px] of a gray-image map (a ROS YAML states its own)
+tasks: null  # scenario=from_map: CSV of x,y,yaw,goal_x,goal_y rows (null: random reachable pairs)
+init_from: null  # a checkpoint whose weights a fresh run starts from (fine-tuning); resume= continues a run
 mode: mode1
 resume: null  # path to a checkpoint (last.pt) to continue from, counters included; auto: continue
               # the job folder's last.pt if it has one, else start fresh (a rerun sweep resumes)

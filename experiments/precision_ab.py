@@ -1,6 +1,6 @@
-"""bf16 against fp32, the learning A/B of issue 22: three runs of 0.5 M decisions on sparse with
-the cpu preset (fp32 seeds 0 and 1, bf16 seed 0), validated every 5 epochs on the fixed
-validation set (seed 10000), then one figure of their validation curves and a table.
+"""bf16 against fp32, the learning A/B of issue 22: runs of 0.5 M decisions on sparse with the
+cpu preset (fp32 and bf16, seeds 0 and 1), validated every 5 epochs on the fixed validation set
+(seed 10000), then one figure of their validation curves and a table.
 
     .venv/bin/python experiments/precision_ab.py --train     # the runs that are missing (resumable)
     .venv/bin/python experiments/precision_ab.py             # figure + table from runs/precision_ab
@@ -21,7 +21,12 @@ import numpy as np
 from afst_rl.evaluation.curves import read_scalar
 from afst_rl.figures import pyplot, save_figure
 
-RUNS = {"fp32 seed 0": ("fp32", 0), "bf16 seed 0": ("bf16", 0), "fp32 seed 1": ("fp32", 1)}
+RUNS = {
+    "fp32 seed 0": ("fp32", 0),
+    "bf16 seed 0": ("bf16", 0),
+    "fp32 seed 1": ("fp32", 1),
+    "bf16 seed 1": ("bf16", 1),
+}
 TOTAL = 500_000  # decisions per run (123 epochs of 4096)
 
 
@@ -72,16 +77,22 @@ def summarise(root: Path, last: int) -> list[dict]:
 
 
 def verdict(rows: list[dict]) -> str:
-    by = {r["label"]: r for r in rows}
-    fp32 = [by[k]["last_mean"] for k in ("fp32 seed 0", "fp32 seed 1") if k in by]
-    if len(fp32) < 2 or "bf16 seed 0" not in by:
-        return "incomplete: need both fp32 seeds and bf16 seed 0"
-    bf16 = by["bf16 seed 0"]["last_mean"]
+    """Whether each bf16 seed's mean of the last validations lies within the fp32 seeds'
+    [min, max] (the README's criterion for making bf16 the default)."""
+    fp32 = [r["last_mean"] for r in rows if r["label"].startswith("fp32")]
+    bf16 = {r["label"]: r["last_mean"] for r in rows if r["label"].startswith("bf16")}
+    if len(fp32) < 2 or not bf16:
+        return "incomplete: need two fp32 seeds and a bf16 seed"
     low, high = min(fp32), max(fp32)
-    inside = low <= bf16 <= high
+    each = [
+        f"{label} {value:.3f} {'within' if low <= value <= high else 'outside'}"
+        for label, value in bf16.items()
+    ]
+    inside = all(low <= value <= high for value in bf16.values())
     return (
-        f"bf16 {bf16:.3f} is {'within' if inside else 'outside'} the fp32 spread "
-        f"[{low:.3f}, {high:.3f}]"
+        f"fp32 spread [{low:.3f}, {high:.3f}]; "
+        + ", ".join(each)
+        + f": bf16 is {'within' if inside else 'not within'} the fp32 spread"
     )
 
 

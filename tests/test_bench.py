@@ -37,6 +37,26 @@ def test_training_bench_json_split(capsys):
     assert 0 < row["decisions_per_s"] <= 64 / sum(phases) * 1.0001
 
 
+def test_scale_passes_by_hand():
+    """2 + 1 passes measured (policy 0.8 s, value 0.3 s per epoch): 10 + 10 passes cost
+    0.4 s x 10 + 0.3 s x 10 = 7 s, plus collect 0.5 s and EGAE 0.1 s: 4096 / 7.6 s."""
+    from afst_rl.training.bench import scale_passes
+
+    measured = {
+        "collect_s": 0.5,
+        "advantage_s": 0.1,
+        "policy_s": 0.8,
+        "value_s": 0.3,
+        "policy_iters": 2,
+        "value_iters": 1,
+        "frames_per_batch": 4096,
+    }
+    out = scale_passes(measured, 10, 10)
+    assert out["passes_s"] == pytest.approx(7.0)
+    assert out["epoch_s"] == pytest.approx(7.6)
+    assert out["decisions_per_s"] == pytest.approx(4096 / 7.6)
+
+
 def test_bench_overrides_need_train():
     with pytest.raises(SystemExit):
         bench(["num_envs=8"])

@@ -61,6 +61,7 @@ def test_decision_net_is_the_evaluated_policy(net, recording):
 
 def test_onnxruntime_equals_torch_on_recorded_observations(net, recording, torch_actions, tmp_path):
     path = export_onnx(net, tmp_path / "afst.onnx", {"method": "afst"})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afst.onnx"]  # one file, no .onnx.data
     out = load_exported(path)(recording.local_map, recording.goal)
     assert out.shape == (1000, 3) and out.dtype == np.float32
     err = decision_errors(torch_actions, out)

@@ -320,6 +320,34 @@ def test_bad_resolution_yaml(tmp_path, resolution):
         GridMap.from_ros_yaml(path)
 
 
+@pytest.mark.parametrize(
+    "origin, match",
+    [
+        ("[a, b, 0]", "key 'origin' must be three numbers"),
+        ("[.nan, 0.0, 0.0]", "key 'origin' must be finite"),
+        ("[0.0, .inf, 0.0]", "key 'origin' must be finite"),
+        ("[1.0]", "origin must be \\[x, y, yaw\\]"),
+    ],
+)
+def test_bad_origin_names_the_file_and_the_key(tmp_path, origin, match):
+    path = write_map(tmp_path, PIXELS)
+    text = path.read_text()
+    start = text.index("origin:")
+    end = text.index("\n", text.index("- 0.0", start)) + 1  # the three list lines
+    path.write_text(text[:start] + f"origin: {origin}\n" + text[end:])
+    with pytest.raises(MapError, match=match) as err:
+        GridMap.from_ros_yaml(path)
+    assert f"'{path}'" in str(err.value)
+
+
+def test_bad_resolution_yaml_names_the_file(tmp_path):
+    path = write_map(tmp_path, PIXELS)
+    path.write_text(path.read_text().replace("resolution: 0.1", "resolution: fine"))
+    with pytest.raises(MapError, match="key 'resolution'") as err:
+        GridMap.from_ros_yaml(path)
+    assert f"'{path}'" in str(err.value)
+
+
 def test_bad_resolution_constructor():
     with pytest.raises(MapError, match="resolution"):
         GridMap(np.zeros((3, 3), np.uint8), 0.0)

@@ -77,3 +77,50 @@ def test_subpackages_import_without_cycles():
     assert find_cycle(graph) is None, f"import cycle: {' -> '.join(find_cycle(graph))}"
     # the episode runner sits below both of its users
     assert "evaluation" not in graph["training"] and "training" not in graph["episodes"]
+
+
+def module_graph() -> dict[str, set[str]]:
+    """module -> afst_rl modules it imports, anywhere in the file (at module level, inside
+    functions, under TYPE_CHECKING); a package counts as its ``__init__`` module."""
+    root = PACKAGE.parent
+    modules = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = list(path.relative_to(root).with_suffix("").parts)
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        deps = graph.setdefault(name, set())
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                # "from afst_rl.world import tasks" imports the module afst_rl.world.tasks
+                targets = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+            else:
+                continue
+            deps.update(t for t in targets if t in modules and t != name)
+    return graph
+
+
+def test_modules_import_without_cycles():
+    """One level finer than the subpackages: no module imports one that imports it back (the
+    collectors' names live in training/factory.py, so training/run.py no longer imports
+    training/collect.py, which reads run's TrainConfig)."""
+    graph = module_graph()
+    assert {"afst_rl.training.run", "afst_rl.training.collect", "afst_rl.world.tasks"} <= set(graph)
+    assert "afst_rl.training.collect" not in graph["afst_rl.training.run"]
+    assert find_cycle(graph) is None, f"import cycle: {' -> '.join(find_cycle(graph))}"
+
+
+def test_module_graph_sees_a_function_level_import(tmp_path, monkeypatch):
+    """The graph counts an import inside a function (a cycle through one is still a cycle)."""
+    pkg = tmp_path / "afst_rl"
+    (pkg / "a").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a" / "__init__.py").write_text("")
+    (pkg / "a" / "x.py").write_text("def f():\n    from afst_rl.a import y\n")
+    (pkg / "a" / "y.py").write_text("from afst_rl.a.x import f\n")
+    monkeypatch.setattr(__import__(__name__), "PACKAGE", pkg)
+    graph = module_graph()
+    assert graph["afst_rl.a.x"] == {"afst_rl.a", "afst_rl.a.y"}
+    assert find_cycle(graph) is not None

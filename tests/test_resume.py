@@ -9,7 +9,7 @@ import json
 import math
 
 import pytest
-from tiny_runs import TINY_ARGS, tiny_config
+from tiny_runs import TINY_ARGS, config_with, tiny_config
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
 
 from afst_rl.training.checkpoint import CheckpointError, load_checkpoint
@@ -144,7 +144,9 @@ def test_every_setting_a_resume_accepts_reaches_the_resumed_config(tmp_path, alg
     save_checkpoint(
         run / "last.pt", {**run_record(saved), "policy": {}, "counters": new_counters()}
     )
+    # map / tasks / init_from name files (tests/test_train_on_map.py covers them)
     skip = set(FIXED_ON_RESUME) | {"run_dir", "resume", "action", "network", "workers"}
+    skip |= {"map", "tasks", "init_from"}
     names = [n for n in cls.__dataclass_fields__ if n not in skip]
     assert len(names) >= 25
     for name in names:
@@ -422,6 +424,7 @@ BAD_VALUES = {
     "network.goal_hidden": -8,
     "network.map_size": 0,
     "network.trail": "yes",
+    "map_resolution": 0,
     "network.kernels": [3, 0],
     "network.stride": 0,
     "network.pool": 0,
@@ -475,17 +478,8 @@ def test_every_numeric_setting_has_a_rule_and_a_bad_value_here():
 @pytest.mark.parametrize("name", sorted(BAD_VALUES))
 def test_bad_numeric_setting_is_refused_naming_the_key(name):
     value = BAD_VALUES[name]
-    cls = PPOConfig if name in PPOConfig.__dataclass_fields__ or "." in name else DQNConfig
-    kw: dict = {"num_envs": 8, "frames_per_batch": 64}
-    owner, _, attr = name.rpartition(".")
-    if owner == "action":
-        kw["action"] = {attr: value}
-    elif owner == "network":
-        kw["network"] = {**tiny_config(".").network.to_dict(), attr: value}
-    else:
-        kw[name] = value
     with pytest.raises(ValueError) as err:
-        cls(**kw)
+        config_with(name, value)
     assert str(err.value).startswith(f"{name} must be "), err.value
     assert f"got {value!r}" in str(err.value) or name in ("network.channels", "network.kernels")
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from afst_rl.modules import NetworkSpec
+from afst_rl.training.dqn import DQNConfig
 from afst_rl.training.ppo import PPOConfig
 
 TINY_NET = NetworkSpec(channels=(4, 4), hidden=16, goal_hidden=8)
@@ -43,3 +44,20 @@ def tiny_config(run_dir, **overrides) -> PPOConfig:
     )
     kw.update(overrides)
     return PPOConfig(**kw)
+
+
+def config_with(name: str, value):
+    """The trainer config (PPO, or SDDQN for its own settings) of 8 robots and 64 decisions per
+    epoch with the one setting ``name`` (dotted for ``action.`` / ``network.`` fields) = value."""
+    owner, _, attr = name.rpartition(".")
+    cls = PPOConfig if name in PPOConfig.__dataclass_fields__ or owner else DQNConfig
+    kw: dict = {"num_envs": 8, "frames_per_batch": 64}
+    if owner == "action":
+        kw["action"] = {attr: value}
+    elif owner == "network":
+        kw["network"] = {**TINY_NET.to_dict(), attr: value}
+    else:
+        kw[name] = value
+    if cls is DQNConfig:
+        kw.update(method="sddqn", action={"kind": "discrete"})
+    return cls(**kw)

@@ -72,7 +72,8 @@ def export_torchscript(net: DecisionNet, path: str | Path, config: dict | None =
 
 
 def export_onnx(net: DecisionNet, path: str | Path, config: dict | None = None) -> Path:
-    """torch.onnx (dynamo) export of ``net`` with a free batch dimension; config as metadata."""
+    """torch.onnx (dynamo) export of ``net`` with a free batch dimension, into the one file
+    ``path`` (weights inside, no ``.onnx.data`` beside it); config as metadata."""
     try:
         import onnx
         import onnxscript  # noqa: F401  (torch's ONNX exporter needs it)
@@ -91,6 +92,7 @@ def export_onnx(net: DecisionNet, path: str | Path, config: dict | None = None) 
             output_names=[OUTPUT],
             dynamic_shapes={"local_map": {0: batch}, "goal": {0: batch}},
             verbose=False,
+            external_data=False,  # one self-contained .onnx file (the weights are ~1 MB)
         )
     model = onnx.load(str(path))
     entry = model.metadata_props.add()

@@ -104,7 +104,9 @@ class NavigationEnv(EnvBase):
         n_beams: laser beams over 180 deg. Defaults to 90. laser_range: [m]. Defaults to 3.0.
         goal_radius: arrival radius [m]. Defaults to 0.3.
         max_duration: largest accepted d [s]. Defaults to 4.0.
-        draw_in_thread: draw the next block of episodes in a worker thread. Defaults to True.
+        draw_in_thread: draw the next block of episodes in a worker thread. Defaults to False:
+            on 2 cores the thread takes time from the step's own torch threads, and the
+            simulator ran slower with it (docs/performance.md).
         scenario_kwargs: passed to the scenario constructor when ``scenario`` is a name.
     """
 
@@ -142,7 +144,7 @@ class NavigationEnv(EnvBase):
         max_duration: float = 4.0,
         scenario_kwargs: dict | None = None,
         device: str = "cpu",
-        draw_in_thread: bool = True,
+        draw_in_thread: bool = False,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -406,18 +408,22 @@ class NavigationEnv(EnvBase):
         self.goal_local = self.goal_local.index_put((idx,), goal_local)
 
     # ------------------------------------------------------------------ reset / step
-    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        mask = None if tensordict is None else tensordict.get("_reset", None)
-        if mask is None:
-            idx = torch.arange(self.num_envs)
-        else:
-            idx = mask.reshape(self.num_envs).nonzero().squeeze(-1)
+    def _begin_episodes(self, idx: torch.Tensor) -> None:
+        """Robots ``idx`` start the next episodes of the stream: observed, counters at zero."""
         if idx.numel():
             self._load_episodes(idx)
         self.trail_world[idx] = self.pose[idx, None, :2].expand(-1, 2, -1)
         self.path_length[idx] = 0.0
         self.sim_time[idx] = 0.0
         self.decisions[idx] = 0
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if mask is None:
+            idx = torch.arange(self.num_envs)
+        else:
+            idx = mask.reshape(self.num_envs).nonzero().squeeze(-1)
+        self._begin_episodes(idx)
         n = self.num_envs
         false = torch.zeros(n, dtype=torch.bool)
         out = self._output(torch.zeros(n), false, false)

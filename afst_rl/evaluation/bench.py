@@ -16,14 +16,33 @@ def bench_env(
     mode: str = "mode1",
     seconds: float = 3.0,
     seed: int = 0,
+    draw_in_thread: bool = False,
 ) -> dict:
     """Step ``num_envs`` robots with untrained-AFST-like actions (raw ~ N(0.3, 0.5) through the
-    TP-space transform) for about ``seconds`` of wall time, resetting robots whose episode ended.
+    TP-space transform) for about ``seconds`` of wall time with ``step_and_maybe_reset``, as a
+    collector does: robots whose episode ended start the next one.
 
-    Returns a dict of decisions_per_s, sim_s_per_wall_s, reset_ms (per robot reset), step_ms.
+    ``draw_in_thread``: the next block of episodes is drawn in the env's worker thread (False:
+    inline, when a reset needs it). The reset time is the time spent starting episodes
+    (drawing, loading, observing them); the rest is the step's.
+
+    Returns a dict of decisions_per_s, step_decisions_per_s, sim_s_per_wall_s, reset_ms (per
+    robot reset), reset_share, step_ms.
     """
-    env = NavigationEnv(scenario, num_envs=num_envs, seed=seed, mode=mode)
+    env = NavigationEnv(
+        scenario, num_envs=num_envs, seed=seed, mode=mode, draw_in_thread=draw_in_thread
+    )
     gen = torch.Generator().manual_seed(seed)
+    spent = {"reset_s": 0.0}
+    begin = env._begin_episodes
+
+    def timed_begin(idx: torch.Tensor) -> None:
+        t0 = time.perf_counter()
+        begin(idx)
+        spent["reset_s"] += time.perf_counter() - t0
+
+    env._begin_episodes = timed_begin
+    step = env.step_and_maybe_reset
     td = env.reset()
 
     def action() -> torch.Tensor:
@@ -31,27 +50,21 @@ def bench_env(
 
     for _ in range(3):  # warm-up
         td["action"] = action()
-        _, td = env.step_and_maybe_reset(td)
+        _, td = step(td)
     decisions = 0
     sim_time = 0.0
-    reset_time = 0.0
     resets = 0
+    spent["reset_s"] = 0.0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
         td["action"] = action()
-        td = env.step(td)
-        nxt = td["next"]
+        out, td = step(td)
+        nxt = out["next"]
         sim_time += float(nxt["duration"].sum())
         decisions += num_envs
-        done = nxt["done"]
-        td = nxt.clone(False)
-        if done.any():
-            t0 = time.perf_counter()
-            td["_reset"] = done
-            td = env.reset(td)
-            reset_time += time.perf_counter() - t0
-            resets += int(done.sum())
+        resets += int(nxt["done"].sum())
     wall = time.perf_counter() - start
+    reset_time = spent["reset_s"]
     return {
         "num_envs": num_envs,
         "decisions_per_s": decisions / wall,

@@ -7,10 +7,10 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from afst_rl.training.cli import CONF_DIR
+from afst_rl.world.tasks import TASK_COLUMNS, load_tasks  # noqa: F401 - afst-eval's tasks=
 
 EVAL_CONFIG = "afst_eval"  # name of conf/eval.yaml in Hydra's ConfigStore
 
@@ -41,26 +41,20 @@ def compose_eval(overrides=()):
 
 
 def _scenario(name: str, cfg):
-    from afst_rl.world import FromMap, GridMap, make_scenario
+    from afst_rl.world import make_scenario
 
     if name != "from_map":
         return make_scenario(name)
-    if not cfg.map:
-        raise ValueError(
-            "scenario=from_map needs map=path/to/map.yaml (ROS map_server) or a gray image"
-        )
-    path = Path(str(cfg.map))
-    grid = (
-        GridMap.from_ros_yaml(path)
-        if path.suffix in (".yaml", ".yml")
-        else GridMap.from_image(path, cfg.resolution)
-    )
-    tasks = None
-    if cfg.tasks:
-        tasks = load_tasks(cfg.tasks)
     start = None if cfg.start is None else list(cfg.start)
     goal = None if cfg.goal is None else list(cfg.goal)
-    return FromMap(grid, start=start, goal=goal, tasks=tasks)
+    return make_scenario(
+        name,
+        map=None if cfg.map is None else str(cfg.map),
+        resolution=cfg.resolution,
+        tasks=None if not cfg.tasks else str(cfg.tasks),
+        start=start,
+        goal=goal,
+    )
 
 
 # Robots a learned policy is evaluated on at once, at least. Below 16 rows, the CPU's float32
@@ -87,51 +81,44 @@ def batch_invariant(policy, min_batch: int = MIN_POLICY_BATCH):
 
 BOOLEAN_KEYS = ("sample",)  # afst-eval's true/false settings (Hydra's true/false only)
 
-TASK_COLUMNS = ("x", "y", "yaw", "goal_x", "goal_y")  # [m, m, rad, m, m], world frame
+# afst-eval's integer settings and their smallest valid value (None allowed: max_decisions)
+INTEGER_KEYS = {"episodes": 1, "num_envs": 1, "figures": 0, "seed": 0, "max_decisions": 1}
 
 
-def load_tasks(path) -> np.ndarray:
-    """CSV with a header naming the columns x, y, yaw, goal_x, goal_y (any order, others
-    ignored) and one task per row -> float [K, 5] in that column order.
+def check_eval_settings(cfg) -> None:
+    """A ValueError naming the first afst-eval setting of ``cfg`` that is out of range or of
+    the wrong type: the integers of :data:`INTEGER_KEYS`, ``max_sim_time`` (null or seconds > 0),
+    ``threads`` (>= 0), ``resolution`` (m/px > 0), ``precision`` and :data:`BOOLEAN_KEYS`."""
+    from afst_rl.cpu import resolve_threads
+    from afst_rl.envs.navigation import _seconds
+    from afst_rl.modules.precision import check_precision
 
-    Every problem is a ValueError naming the file, the row (its line number in the file) and
-    the column: a missing file, no header or a header without a needed column, no task rows, a
-    missing, empty, non-numeric or non-finite (nan, inf) value.
-    """
-    import csv
-
-    path = Path(str(path))
-    if not path.is_file():
-        raise ValueError(f"tasks file not found: '{path}'")
-    with path.open(newline="") as f:
-        reader = csv.reader(f)
-        header = next(reader, None)
-        rows = [(reader.line_num, row) for row in reader if any(cell.strip() for cell in row)]
-    header = [h.strip() for h in header or []]
-    missing = [c for c in TASK_COLUMNS if c not in header]
-    if missing:
-        raise ValueError(
-            f"tasks file '{path}': the first line must be a header naming the columns "
-            f"{list(TASK_COLUMNS)}; it lacks {missing} (got {header})"
-        )
-    if not rows:
-        raise ValueError(f"tasks file '{path}' has a header but no task rows")
-    index = {c: header.index(c) for c in TASK_COLUMNS}
-    tasks = np.empty((len(rows), len(TASK_COLUMNS)))
-    for i, (line, row) in enumerate(rows):
-        for j, column in enumerate(TASK_COLUMNS):
-            where = f"tasks file '{path}', row {i + 1} (line {line}), column '{column}'"
-            cell = row[index[column]].strip() if index[column] < len(row) else ""
-            if not cell:
-                raise ValueError(f"{where}: missing value")
-            try:
-                value = float(cell)
-            except ValueError:
-                raise ValueError(f"{where}: {cell!r} is not a number") from None
-            if not np.isfinite(value):
-                raise ValueError(f"{where}: {cell!r} is not a finite number")
-            tasks[i, j] = value
-    return tasks
+    for key, low in INTEGER_KEYS.items():
+        value = cfg.get(key)
+        if key == "max_decisions" and value is None:
+            continue
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
+            kind = "a non-negative" if low == 0 else "a positive"
+            raise ValueError(f"{key} must be {kind} integer, got {value!r}")
+    for key in BOOLEAN_KEYS:
+        value = cfg.get(key)
+        if not isinstance(value, bool):
+            raise ValueError(
+                f"{key} must be true or false, got {value!r} (a {type(value).__name__}); "
+                f"write {key}=true or {key}=false, unquoted"
+            )
+    if cfg.get("max_sim_time") is not None:
+        _seconds(cfg.get("max_sim_time"))
+    if cfg.get("threads") is not None:  # null: automatic, as 0
+        resolve_threads(cfg.get("threads"))
+    resolution = cfg.get("resolution")
+    if (
+        isinstance(resolution, bool)
+        or not isinstance(resolution, int | float)
+        or not (math.isfinite(resolution) and resolution > 0)
+    ):
+        raise ValueError(f"resolution must be a positive number of m/px, got {resolution!r}")
+    check_precision(str(cfg.get("precision", "fp32")))
 
 
 def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
@@ -150,21 +137,7 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
     from afst_rl.modules.precision import resolve_precision
     from afst_rl.training.factory import make_env
 
-    for key in ("episodes", "num_envs", "figures", "seed", "max_decisions"):
-        low = 0 if key in ("figures", "seed") else 1
-        value = cfg.get(key)
-        if key == "max_decisions" and value is None:
-            continue
-        if not (isinstance(value, int) and not isinstance(value, bool) and value >= low):
-            kind = "a non-negative" if low == 0 else "a positive"
-            raise ValueError(f"{key} must be {kind} integer, got {value!r}")
-    for key in BOOLEAN_KEYS:
-        value = cfg.get(key)
-        if not isinstance(value, bool):
-            raise ValueError(
-                f"{key} must be true or false, got {value!r} (a {type(value).__name__}); "
-                f"write {key}=true or {key}=false, unquoted"
-            )
+    check_eval_settings(cfg)
     names = [cfg.scenario] if cfg.scenario else list(cfg.scenarios)
     if not names:
         raise ValueError("no scenario to evaluate: set scenario=NAME or scenarios=[NAME,...]")

@@ -75,10 +75,11 @@ class NetworkSpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> NetworkSpec:
+        """The spec of a dict (lists as tuples); values are checked by the training config."""
         d = dict(d)
-        d["channels"] = tuple(d["channels"])
-        if d.get("kernels") is not None:
-            d["kernels"] = tuple(d["kernels"])
+        for key in ("channels", "kernels"):
+            if isinstance(d.get(key), list):
+                d[key] = tuple(d[key])
         return cls(**d)
 
 

@@ -71,6 +71,19 @@ def time_epochs(overrides: Sequence[str] = (), epochs: int = 5, warmup: int = 1)
     return out
 
 
+def scale_passes(measured: dict, policy_passes: int, value_passes: int) -> dict:
+    """Per-epoch figures of ``measured`` (time_epochs with ``policy_iters`` / ``value_iters``
+    passes) scaled to ``policy_passes`` + ``value_passes``: seconds per epoch, decisions/s."""
+    policy = measured["policy_s"] / measured["policy_iters"] * policy_passes
+    value = measured["value_s"] / measured["value_iters"] * value_passes
+    epoch = measured["collect_s"] + measured["advantage_s"] + policy + value
+    return {
+        "epoch_s": epoch,
+        "passes_s": policy + value,
+        "decisions_per_s": measured["frames_per_batch"] / epoch,
+    }
+
+
 def compare_precisions(
     overrides: Sequence[str] = (),
     precisions: Sequence[str] = ("fp32", "bf16"),

@@ -33,18 +33,28 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
     interrupted save never destroys the previous checkpoint.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     payload = {"version": CHECKPOINT_VERSION, **payload}
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    tmp = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
         with os.fdopen(fd, "wb") as f:
             torch.save(payload, f)
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
+    except OSError as err:  # a full disk, a read-only or vanished folder
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        kept = " (the previous one is intact)" if path.is_file() else ""
+        raise CheckpointError(
+            f"cannot write checkpoint '{path}': {err.strerror or err}{kept}; free disk space or "
+            "make the run folder writable, then continue with resume=<its last.pt>"
+        ) from err
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
         raise
     return path
 

@@ -267,7 +267,12 @@ def main(argv: list[str] | None = None) -> int:
     from omegaconf import DictConfig
 
     from afst_rl.training.checkpoint import CheckpointError
-    from afst_rl.training.run import check_fresh_run_dir, stop_reason
+    from afst_rl.training.run import (
+        check_fresh_run_dir,
+        check_scenario,
+        init_checkpoint,
+        stop_reason,
+    )
     from afst_rl.training.train import train
 
     if not CONF_DIR.is_dir():
@@ -296,8 +301,16 @@ def main(argv: list[str] | None = None) -> int:
                     _forget_checkpointless_start(run_dir)
                 tc = config_from_hydra(cfg, run_dir, task)
                 check_fresh_run_dir(run_dir)  # before anything is written there
+                check_scenario(tc)  # a bad map or tasks file, too
+                if tc.init_from:
+                    init_checkpoint(tc)
                 _save_hydra_files(cfg, hydra_cfg, run_dir, subdir)
             else:
+                if cfg.get("init_from") and "init_from" in _override_keys(task):
+                    raise ValueError(
+                        "resume= continues a run and init_from= starts a new one from a "
+                        "checkpoint's weights; give one of them"
+                    )
                 if not Path(resume).is_file():
                     raise ValueError(
                         f"resume={resume}: checkpoint not found (looked for "
@@ -333,7 +346,7 @@ def main(argv: list[str] | None = None) -> int:
             return
         try:
             result = train(tc)
-        except CheckpointError as err:
+        except (CheckpointError, ValueError, OSError) as err:
             print(f"error: {err}", file=sys.stderr)
             status["code"] = 2
             return

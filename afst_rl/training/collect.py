@@ -13,13 +13,11 @@ from torchrl.weight_update import SharedMemWeightSyncScheme
 
 from afst_rl import keys
 from afst_rl.cpu import resolve_threads
-from afst_rl.training.factory import make_env
+from afst_rl.training.factory import make_env, scenario_kwargs
 from afst_rl.wait_policy import spawns_workers
 
 if TYPE_CHECKING:
     from afst_rl.training.run import TrainConfig
-
-COLLECTORS = ("sync", "multisync", "ray")
 
 
 def _env_factory(cfg: TrainConfig, worker: int):
@@ -30,6 +28,7 @@ def _env_factory(cfg: TrainConfig, worker: int):
         seed=cfg.seed * 1000 + worker,
         mode=cfg.mode,
         action=cfg.action,
+        scenario_kwargs=scenario_kwargs(cfg),
     )
 
 

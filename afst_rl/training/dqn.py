@@ -36,6 +36,7 @@ from afst_rl.training.logging import make_logger
 from afst_rl.training.run import (
     TrainConfig,
     end_epoch,
+    init_checkpoint,
     new_counters,
     positive_integers,
     progress_bar,
@@ -88,6 +89,9 @@ def train_dqn(cfg: DQNConfig) -> dict:
     buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.replay_size), batch_size=cfg.batch_size)
 
     counters = new_counters()
+    if cfg.init_from and not cfg.resume:  # fine-tuning: the weights (target = online), no state
+        load_state(qnet, init_checkpoint(cfg)["policy"], "Q", cfg.init_from)
+        loss_module.target_value_network_params.data.update_(loss_module.value_network_params.data)
     if cfg.resume:
         ckpt = load_checkpoint(cfg.resume)
         load_state(qnet, ckpt["policy"], "Q", cfg.resume)

@@ -11,6 +11,7 @@ from afst_rl.sim import RobotSpec
 from afst_rl.transforms import Direct3D, FixedDuration, TPSpaceAction
 
 ACTION_KINDS = ("tp", "fixed", "direct3d", "discrete", "subgoal")
+COLLECTORS = ("sync", "multisync", "ray")  # built by afst_rl.training.collect.make_collector
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,8 @@ class ActionConfig:
     def __post_init__(self) -> None:
         if self.kind not in ACTION_KINDS:
             raise ValueError(f"action kind must be one of {ACTION_KINDS}, got {self.kind!r}")
-        if not self.duration_cap > 0:
+        cap = self.duration_cap
+        if isinstance(cap, bool) or not isinstance(cap, int | float) or not cap > 0:
             raise ValueError(f"action.duration_cap must be > 0 s, got {self.duration_cap!r}")
 
     @property
@@ -100,3 +102,12 @@ def make_env(
     if track_return:
         transforms.append(RewardSum())
     return TransformedEnv(base, Compose(*transforms))
+
+
+def scenario_kwargs(cfg) -> dict:
+    """The scenario arguments of a run's envs (``cfg``: a TrainConfig): the map and tasks
+    files of ``scenario=from_map`` (each env loads them itself, so worker processes get paths,
+    not arrays); none for the other scenarios."""
+    if cfg.scenario != "from_map":
+        return {}
+    return {"map": cfg.map, "resolution": cfg.map_resolution, "tasks": cfg.tasks}

@@ -35,6 +35,7 @@ from afst_rl.training.logging import make_logger
 from afst_rl.training.run import (
     TrainConfig,
     end_epoch,
+    init_checkpoint,
     new_counters,
     positive_integers,
     progress_bar,
@@ -224,6 +225,10 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
     value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
 
     counters = new_counters()
+    if cfg.init_from and not cfg.resume:  # fine-tuning: the weights, nothing else
+        start = init_checkpoint(cfg)
+        load_state(actor, start["policy"], "policy", cfg.init_from)
+        load_state(value, start["value"], "value", cfg.init_from)
     if cfg.resume:
         ckpt = load_checkpoint(cfg.resume)
         load_state(actor, ckpt["policy"], "policy", cfg.resume)

@@ -27,8 +27,7 @@ from afst_rl.training.checkpoint import (
     load_checkpoint,
     remove_stray_temporaries,
 )
-from afst_rl.training.collect import COLLECTORS
-from afst_rl.training.factory import ActionConfig, make_env
+from afst_rl.training.factory import COLLECTORS, ActionConfig, make_env, scenario_kwargs
 from afst_rl.training.logging import LOGGERS, rewind_logs
 from afst_rl.training.seeding import seed_everything
 from afst_rl.world import SCENARIOS
@@ -45,6 +44,9 @@ class TrainConfig:
     run_dir: str = "runs/afst"
     # environment
     scenario: str = "sparse"
+    map: str | None = None  # scenario=from_map: ROS map YAML or gray image to train on
+    map_resolution: float = 0.05  # [m/px] of a gray-image map (a YAML states its own)
+    tasks: str | None = None  # scenario=from_map: CSV of start/goal rows (None: random pairs)
     mode: str = "mode1"
     num_envs: int = 128  # robots per worker
     workers: int = 1  # collector processes (1 = in-process)
@@ -69,6 +71,9 @@ class TrainConfig:
     checkpoint_every: int = 5  # epochs
     logger: str = "csv"  # csv | tensorboard
     resume: str | None = None
+    # a checkpoint whose weights a fresh run starts from (fine-tuning): same method, network
+    # and action pipeline; counters, optimisers and logs start anew (resume= continues instead)
+    init_from: str | None = None
     threads: int = 0  # torch threads per process (0 = cores // concurrent processes)
     progress: bool = True
     # fp32 | bf16: the networks' layers in bf16 autocast, float32 weights, optimisers and losses
@@ -167,6 +172,7 @@ SETTING_RULES: dict[str, tuple] = {
     "checkpoint_every": _integer(1),
     "threads": _integer(0),
     "progress": _BOOL,
+    "map_resolution": _number(0),
     "action.tau_tp": _number(0),
     "action.fixed_duration": _number(0),
     "action.min_duration": _number(0, open_low=False),
@@ -251,6 +257,47 @@ def check_settings(cfg) -> None:
         raise ValueError(f"logger must be one of {LOGGERS}, got {cfg.logger!r}")
     if cfg.scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {tuple(SCENARIOS)}, got {cfg.scenario!r}")
+    if cfg.scenario == "from_map" and not cfg.map:
+        raise ValueError(
+            "scenario=from_map needs map=path/to/map.yaml (a ROS map_server YAML) or a gray image"
+        )
+    if cfg.scenario != "from_map" and (cfg.map or cfg.tasks):
+        raise ValueError(
+            f"map= and tasks= are read by scenario=from_map only, not scenario={cfg.scenario}"
+        )
+
+
+# What a checkpoint's weights mean: a run that starts from them (init_from=) must share these.
+WEIGHTS_MEANING = ("algorithm", "method", "action", "network")
+
+
+def init_checkpoint(cfg: TrainConfig) -> dict:
+    """Load ``cfg.init_from``, the checkpoint whose weights a fresh run starts from; a
+    CheckpointError when it was trained with another algorithm, method, action pipeline or
+    network than ``cfg`` (its weights would mean something else)."""
+    ckpt = load_checkpoint(cfg.init_from)
+    old = flat_settings(ckpt.get("config") or {})
+    mine = flat_settings({k: v for k, v in cfg.to_dict().items() if k in WEIGHTS_MEANING})
+    diffs = [
+        f"{name}: {old[name]!r} in the checkpoint, {value!r} here"
+        for name, value in mine.items()
+        if name in old and old[name] != value
+    ]
+    if diffs:
+        raise CheckpointError(
+            f"init_from={cfg.init_from}: its weights were trained with other settings; start "
+            "from a checkpoint of the same method, network and action pipeline, or set these "
+            "to the checkpoint's: " + "; ".join(diffs)
+        )
+    return ckpt
+
+
+def check_scenario(cfg: TrainConfig) -> None:
+    """Build the run's scenario once (loading its map and tasks) so that a bad map, tasks file
+    or a start inside an obstacle is refused before anything is written (MapError / ValueError)."""
+    from afst_rl.world import make_scenario
+
+    make_scenario(cfg.scenario, **scenario_kwargs(cfg))
 
 
 def start_run(cfg: TrainConfig) -> Path:
@@ -275,6 +322,9 @@ def start_run(cfg: TrainConfig) -> Path:
             file=sys.stderr,
             flush=True,
         )
+    check_scenario(cfg)
+    if cfg.init_from and not cfg.resume:
+        init_checkpoint(cfg)  # refused before anything is written
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     for stray in remove_stray_temporaries(run_dir):
@@ -496,6 +546,7 @@ def evaluate_validation(cfg: TrainConfig, policy) -> EvalSummary:
         mode=cfg.mode,
         action=cfg.action,
         track_return=False,
+        scenario_kwargs=scenario_kwargs(cfg),
     )
     return run_episodes(env, policy, cfg.eval_episodes)
 

@@ -6,6 +6,7 @@ of the lower-left corner of the map; image row 0 is the *top* of the map.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -132,10 +133,24 @@ class GridMap:
         missing = [k for k in ("image", "resolution", "origin") if k not in meta]
         if missing:
             raise MapError(f"map YAML '{path}' lacks required key(s) {missing} (map_server format)")
-        resolution = _check_resolution(meta["resolution"])
+        try:
+            resolution = _check_resolution(meta["resolution"])
+        except MapError as err:
+            raise MapError(f"map YAML '{path}': key 'resolution': {err}") from None
         origin = meta["origin"]
         if not isinstance(origin, (list, tuple)) or len(origin) not in (2, 3):
             raise MapError(f"map YAML '{path}': origin must be [x, y, yaw], got {origin!r}")
+        try:
+            origin = [float(v) for v in origin]
+        except (TypeError, ValueError):
+            raise MapError(
+                f"map YAML '{path}': key 'origin' must be three numbers [x, y, yaw] "
+                f"(metres, metres, radians), got {meta['origin']!r}"
+            ) from None
+        if not all(math.isfinite(v) for v in origin):
+            raise MapError(
+                f"map YAML '{path}': key 'origin' must be finite numbers, got {meta['origin']!r}"
+            )
         if len(origin) == 3 and abs(float(origin[2])) > 1e-9:
             raise MapError(
                 f"map YAML '{path}': origin yaw {origin[2]} is not supported; rotate the image instead"
@@ -148,6 +163,11 @@ class GridMap:
             raise MapError(
                 f"map YAML '{path}': negate, occupied_thresh and free_thresh must be numbers ({err})"
             ) from err
+        if not (math.isfinite(occupied_thresh) and math.isfinite(free_thresh)):
+            raise MapError(
+                f"map YAML '{path}': occupied_thresh and free_thresh must be finite, got "
+                f"{occupied_thresh} and {free_thresh}"
+            )
         if not 0.0 <= free_thresh <= occupied_thresh <= 1.0:
             raise MapError(
                 f"map YAML '{path}': need 0 <= free_thresh <= occupied_thresh <= 1, "
@@ -169,6 +189,38 @@ class GridMap:
             (float(origin[0]), float(origin[1])),
             name=path.stem,
         )
+
+    @classmethod
+    def load(cls, path: str | Path, resolution: float = 0.05) -> GridMap:
+        """A ROS map_server YAML (``.yaml`` / ``.yml``, resolution and origin inside) or a gray
+        image at ``resolution`` [m/px] (origin (0, 0))."""
+        path = Path(path)
+        if path.suffix in (".yaml", ".yml"):
+            return cls.from_ros_yaml(path)
+        return cls.from_image(path, resolution)
+
+    def save_ros(self, path: str | Path) -> Path:
+        """Write the map as a ROS map_server pair: ``path`` (YAML) and the PGM image beside it
+        (obstacles 0, free 254, trinary mode); :meth:`from_ros_yaml` reads back this map."""
+        path = Path(path)
+        if path.suffix not in (".yaml", ".yml"):
+            raise MapError(f"a ROS map is saved as a .yaml file, got '{path}'")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        image = path.with_suffix(".pgm")
+        pixels = np.where(self.occupancy > 0, 0, 254).astype(np.uint8)
+        if not cv2.imwrite(str(image), pixels):
+            raise MapError(f"cannot write the map image '{image}'")
+        meta = {
+            "image": image.name,
+            "mode": "trinary",
+            "resolution": float(self.resolution),
+            "origin": [float(self.origin[0]), float(self.origin[1]), 0.0],
+            "negate": 0,
+            "occupied_thresh": 0.65,
+            "free_thresh": 0.196,
+        }
+        path.write_text(yaml.safe_dump(meta, sort_keys=False))
+        return path
 
     # ------------------------------------------------------------------ geometry
     @property

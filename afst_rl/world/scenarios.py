@@ -47,6 +47,7 @@ from abc import ABC, abstractmethod
 from collections import OrderedDict
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -669,4 +670,20 @@ def make_scenario(name: str | Scenario, **kwargs) -> Scenario:
         return name
     if name not in SCENARIOS:
         raise ValueError(f"unknown scenario '{name}'; choose one of {sorted(SCENARIOS)}")
+    if name == "from_map" and "grid_map" not in kwargs:
+        kwargs = _from_map_files(**kwargs)
     return SCENARIOS[name](**kwargs)
+
+
+def _from_map_files(map=None, resolution: float = 0.05, tasks=None, **kwargs) -> dict:
+    """FromMap's arguments from files: ``map`` (ROS YAML or gray image at ``resolution`` m/px)
+    and ``tasks`` (a CSV path, see :func:`afst_rl.world.tasks.load_tasks`, or rows)."""
+    from afst_rl.world.tasks import load_tasks
+
+    if map is None:
+        raise ValueError(
+            "scenario=from_map needs map=path/to/map.yaml (ROS map_server) or a gray image"
+        )
+    if isinstance(tasks, (str, Path)):
+        tasks = load_tasks(tasks)
+    return {"grid_map": GridMap.load(map, resolution), "tasks": tasks, **kwargs}
