@@ -7,10 +7,10 @@ hybrid layouts (never a real ROS map: those are for tests and examples of loadin
     1. save it:     GridMap.save_ros("outputs/my_map/room.yaml")
     2. before:      afst-eval scenario=from_map map=outputs/my_map/room.yaml episodes=100
     3. fine-tune:   afst-train scenario=from_map map=outputs/my_map/room.yaml \\
-                        init_from=checkpoints/afst.pt total_frames=20480 hydra.run.dir=...
+                        init_from=checkpoints/afst.pt total_frames=204800 hydra.run.dir=...
     4. after:       afst-eval ... checkpoint=<run>/last.pt
 
-Run:  .venv/bin/python experiments/finetune_on_map.py [--decisions 20480] [--episodes 100]
+Run:  .venv/bin/python experiments/finetune_on_map.py [--decisions 204800] [--episodes 100]
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def evaluate(map_yaml: Path, checkpoint: Path, episodes: int, out: Path) -> dict
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--out", default="outputs/my_map", help="folder for the map, run and results")
-    p.add_argument("--decisions", type=int, default=20480, help="fine-tuning budget")
+    p.add_argument("--decisions", type=int, default=204800, help="fine-tuning budget")
     p.add_argument("--episodes", type=int, default=100, help="evaluation episodes")
     p.add_argument("--checkpoint", default="checkpoints/afst.pt", help="policy to fine-tune")
     a = p.parse_args()
