@@ -15,7 +15,7 @@ from afst_rl import keys
 from afst_rl.baselines import DWAConfig, DWAPolicy
 from afst_rl.baselines.dwa import calc_distance_field, calc_dynamic_window
 from afst_rl.envs import NavigationEnv
-from afst_rl.evaluation.runner import run_episodes
+from afst_rl.episodes import run_episodes
 from afst_rl.sim.kinematics import arc_xy
 from afst_rl.sim.local_map import FOOTPRINT, FREE, HIT, UNKNOWN
 from afst_rl.world import FromMap, GridMap

@@ -497,3 +497,55 @@ def test_bad_value_on_the_command_line_is_refused_before_anything_is_written(tmp
 def test_zero_where_zero_means_something_is_accepted():
     cfg = PPOConfig(num_envs=8, frames_per_batch=64, minibatch_size=0, entropy_coeff=0.0, threads=0)
     assert cfg.minibatch_size == 0
+
+
+# ------------------------------------------------------------------------------ Hydra's parser
+def test_plus_plus_resume_continues_in_the_runs_own_folder(tmp_path, cli):
+    """``++resume=`` is the same override as ``resume=`` to Hydra, and so to afst-train: it
+    continues the run in its own folder (it used to start a new folder)."""
+    from afst_rl.training.cli import _resume_arguments
+
+    run = tmp_path / "r"
+    rc, _, err = cli(*TINY_ARGS, "total_frames=64", f"hydra.run.dir={run}")
+    assert rc == 0, err
+    args = _resume_arguments([f"++resume={run / 'last.pt'}"])
+    assert f"hydra.run.dir='{run}'" in args
+    rc, out, err = cli(f"++resume={run / 'last.pt'}", "total_frames=128")
+    assert rc == 0, err
+    assert load_checkpoint(run / "last.pt")["counters"]["frames"] == 128
+    assert not (tmp_path / "runs").exists()  # no new folder under the default run dir
+
+
+# ------------------------------------------------------------------------------ files on disk
+def test_training_curves_skip_a_line_cut_short_by_a_kill(tmp_path):
+    from afst_rl.evaluation.curves import read_scalar
+
+    scalars = tmp_path / "logs" / "train" / "scalars"
+    scalars.mkdir(parents=True)
+    (scalars / "val_success_rate.csv").write_text("4096,0.25\n8192,0.5\n12288,0.7")  # no newline
+    assert read_scalar(tmp_path, "val_success_rate").tolist() == [[4096, 0.25], [8192, 0.5]]
+    assert read_scalar(tmp_path, "nothing").shape == (0, 2)
+
+
+def test_config_json_is_written_atomically(tmp_path, monkeypatch):
+    """A write of config.json that fails half way (here: at the flush to disk) leaves the old
+    file whole and no temporary file."""
+    import os
+
+    from afst_rl.training import checkpoint
+
+    path = tmp_path / "config.json"
+    path.write_text('{"seed": 1}')
+
+    def broken_fsync(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", broken_fsync)
+    with pytest.raises(OSError, match="No space left"):
+        checkpoint.write_text_atomic(path, '{"seed": 2, "half": ')
+    monkeypatch.undo()
+    assert path.read_text() == '{"seed": 1}' and sorted(p.name for p in tmp_path.iterdir()) == [
+        "config.json"
+    ]
+    checkpoint.write_text_atomic(path, '{"seed": 2}')
+    assert json.loads(path.read_text()) == {"seed": 2}

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from afst_rl.figures import pyplot, save_figure
+from afst_rl.training.logging import read_scalar_csv
 
 CURVES = (
     ("success_rate", "training success rate"),
@@ -17,12 +18,13 @@ CURVES = (
 
 
 def read_scalar(run_dir: str | Path, name: str) -> np.ndarray:
-    """[K, 2] (decisions, value) of one logged scalar; empty if it was never logged."""
+    """[K, 2] (decisions, value) of one logged scalar; empty if it was never logged. A last
+    line cut short by a kill is skipped, as a resume's log rewinding skips it."""
     path = Path(run_dir) / "logs" / "train" / "scalars" / f"{name}.csv"
     if not path.is_file():
         return np.zeros((0, 2))
-    data = np.loadtxt(path, delimiter=",", ndmin=2)
-    return data[:, :2]
+    rows = read_scalar_csv(path)  # the reader a resume uses: a line cut short is skipped
+    return np.array(rows, dtype=np.float64).reshape(-1, 2)
 
 
 def training_log(run_dir: str | Path) -> list[dict]:

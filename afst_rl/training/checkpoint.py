@@ -59,6 +59,25 @@ def save_checkpoint(path: str | Path, payload: dict) -> Path:
     return path
 
 
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` as :func:`save_checkpoint` writes a checkpoint: into a
+    temporary file beside it, flushed to disk, then renamed over it (a kill leaves the old file
+    or the new one, never half of either)."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
 def load_checkpoint(path: str | Path) -> dict:
     """Load a checkpoint with ``weights_only=True``; clear errors for missing or foreign files."""
     path = Path(path)

@@ -38,9 +38,30 @@ def auto_resume(resume: str | None, run_dir: str | None) -> str | None:
     return str(last) if last.exists() else None
 
 
+def _parsed(override: str):
+    """Hydra's own reading of one command-line override (its key, value and kind)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    return OverridesParser.create().parse_override(override)
+
+
 def _override_name(override: str) -> str:
-    """ "+a.b=1" -> "a.b" (the dotted key a command-line override sets)."""
-    return override.lstrip("+~").split("=", 1)[0]
+    """ "+a.b=1", "++a.b=1", "~a.b" -> "a.b" (the dotted key a command-line override sets)."""
+    return _parsed(override).key_or_group
+
+
+def _override_value(args: Sequence[str], key: str) -> str | None:
+    """The value that the last override of ``key`` in ``args`` gives it, as Hydra reads it
+    (quotes removed; "null" -> None), or None when none sets it. Flags (``-m``) are skipped."""
+    value = None
+    for arg in args:
+        if arg.startswith("-") or "=" not in arg:
+            continue
+        override = _parsed(arg)
+        if override.key_or_group == key and not override.is_delete():
+            raw = override.value()
+            value = None if raw is None else str(raw)
+    return value
 
 
 def _override_keys(overrides: Sequence[str]) -> set[str]:
@@ -204,9 +225,9 @@ def config_from_hydra(
 def _resume_arguments(args: list[str]) -> list[str]:
     """``resume=RUN/ckpt.pt`` without ``hydra.run.dir``: run Hydra's job in the checkpoint's run
     folder (the one holding its config.json), writing no new .hydra/ there."""
-    resume = next((a.split("=", 1)[1] for a in args if a.startswith("resume=")), "")
-    folder = Path(resume.strip("'\"")).parent
-    if resume in ("", "null", AUTO) or any(a.startswith("hydra.run.dir=") for a in args):
+    resume = _override_value(args, "resume") or ""
+    folder = Path(resume).parent
+    if resume in ("", AUTO) or _override_value(args, "hydra.run.dir") is not None:
         return args
     if not (folder / "config.json").is_file():
         return args  # not a run folder: config_from_hydra says so
@@ -219,15 +240,17 @@ def _own_hydra_subdir(args: list[str]) -> tuple[list[str], str | None]:
 
     afst-train writes those files itself once the run's checks pass, so a refused run leaves
     the folder it was refused for as it was (Hydra writes them before the task starts)."""
-    subdir: str | None = ".hydra"
-    kept = []
-    for arg in args:
-        if arg.startswith("hydra.output_subdir="):
-            value = arg.split("=", 1)[1].strip("'\"")
-            subdir = None if value in ("null", "None", "") else value
-        else:
-            kept.append(arg)
-    return [*kept, "hydra.output_subdir=null"], subdir
+    given = any(
+        "=" in a and not a.startswith("-") and _override_name(a) == "hydra.output_subdir"
+        for a in args
+    )
+    subdir = _override_value(args, "hydra.output_subdir") if given else ".hydra"
+    kept = [
+        a
+        for a in args
+        if a.startswith("-") or "=" not in a or _override_name(a) != "hydra.output_subdir"
+    ]
+    return [*kept, "hydra.output_subdir=null"], subdir or None
 
 
 def _save_hydra_files(cfg, hydra_cfg, run_dir: str, subdir: str | None) -> None:
@@ -285,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
     args, subdir = _own_hydra_subdir(
         _resume_arguments(list(sys.argv[1:] if argv is None else argv))
     )
-    run_dir_given = any(a.startswith("hydra.run.dir=") for a in (argv or sys.argv[1:]))
+    run_dir_given = _override_value(argv or sys.argv[1:], "hydra.run.dir") is not None
 
     @hydra.main(config_path=str(CONF_DIR), config_name="train", version_base="1.3")
     def _run(cfg: DictConfig) -> None:

@@ -36,18 +36,29 @@ def rewind_logs(run_dir: str | Path, step: int) -> None:
     TensorBoard event files cannot be edited: a marker event (``purge_step=step + 1``) makes
     TensorBoard drop the events after ``step`` written before it.
     """
+    from afst_rl.training.checkpoint import write_text_atomic
+
     logs = Path(run_dir) / "logs"
     for path in logs.glob("*/scalars/*.csv"):
         lines = path.read_text().splitlines(keepends=True)
         kept = [line for line in lines if _csv_step(line) is not None and _csv_step(line) <= step]
         if kept != lines:
-            tmp = path.with_name(path.name + ".tmp")
-            tmp.write_text("".join(kept))
-            tmp.replace(path)
+            write_text_atomic(path, "".join(kept))
     for folder in sorted({p.parent for p in logs.glob("*/events.out.tfevents.*")}):
         from torch.utils.tensorboard import SummaryWriter
 
         SummaryWriter(log_dir=str(folder), purge_step=step + 1).close()
+
+
+def read_scalar_csv(path: str | Path) -> list[tuple[int, float]]:
+    """The (step, value) rows of a CSV scalar log, in file order; lines that are not a whole
+    ``step,value`` row (the last one, cut short by a kill) are skipped, as a resume does."""
+    rows = []
+    for line in Path(path).read_text().splitlines(keepends=True):
+        step = _csv_step(line)
+        if step is not None:
+            rows.append((step, float(line.rstrip("\n").split(",")[1])))
+    return rows
 
 
 def _csv_step(line: str) -> int | None:
@@ -57,6 +68,7 @@ def _csv_step(line: str) -> int | None:
         return None
     try:
         float(parts[1])
-        return int(parts[0])
+        step = float(parts[0])  # "4096", or "4.096e+03" as numpy writes it
     except ValueError:
         return None
+    return int(step) if step.is_integer() else None

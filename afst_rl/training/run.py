@@ -26,6 +26,7 @@ from afst_rl.training.checkpoint import (
     CheckpointError,
     load_checkpoint,
     remove_stray_temporaries,
+    write_text_atomic,
 )
 from afst_rl.training.factory import COLLECTORS, ActionConfig, make_env, scenario_kwargs
 from afst_rl.training.logging import LOGGERS, rewind_logs
@@ -335,7 +336,7 @@ def start_run(cfg: TrainConfig) -> Path:
         # the scalars of an earlier start here that died before its first last.pt (a sweep
         # rerun with resume=auto starts such a job afresh): the CSV logger would append to them
         rewind_logs(run_dir, 0)
-    (run_dir / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
+    write_text_atomic(run_dir / "config.json", json.dumps(cfg.to_dict(), indent=2))
     return run_dir
 
 
