@@ -396,3 +396,25 @@ def test_local_map_equals_a_per_cell_loop():
                         want = UNKNOWN
                 assert levels[i, row, col] == pytest.approx(want), (i, row, col)
     assert torch.equal(raster(ranges.double()), raster(ranges))  # float32 levels either way
+
+
+def test_one_angle_wrap_for_tensors_and_arrays():
+    """wrap_angle is the one convention, (-pi, pi], for torch tensors and numpy arrays alike
+    (the Planner used [-pi, pi) before); and each frame change is defined once in the package."""
+    import ast
+    from pathlib import Path
+
+    from afst_rl.sim import wrap_angle
+
+    angles = [-3 * math.pi, -math.pi, -0.5, 0.0, 0.5, math.pi, 3 * math.pi, 7.0]
+    expected = [math.pi, math.pi, -0.5, 0.0, 0.5, math.pi, math.pi, 7.0 - 2 * math.pi]
+    np.testing.assert_allclose(wrap_angle(np.array(angles)), expected, atol=1e-12)
+    np.testing.assert_allclose(wrap_angle(torch.tensor(angles, dtype=torch.float64)), expected)
+    package = Path(__file__).resolve().parents[1] / "afst_rl"
+    defined: dict[str, int] = {}
+    for path in package.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef):
+                defined[node.name] = defined.get(node.name, 0) + 1
+    assert defined["to_robot_frame"] == defined["to_world_frame"] == defined["wrap_angle"] == 1
+    assert "_wrap" not in defined

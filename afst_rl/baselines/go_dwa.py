@@ -20,6 +20,7 @@ from torchrl.envs import EnvBase
 from afst_rl import keys
 from afst_rl.baselines.dwa import DWAConfig, DWAPolicy
 from afst_rl.envs.navigation import NavigationEnv
+from afst_rl.sim import to_robot_frame, to_world_frame  # noqa: F401 - re-exported
 
 
 def subgoal_from_raw(raw: torch.Tensor, max_radius: float) -> torch.Tensor:
@@ -30,21 +31,6 @@ def subgoal_from_raw(raw: torch.Tensor, max_radius: float) -> torch.Tensor:
     r = max_radius * torch.sigmoid(raw[..., 0])
     phi = math.pi * torch.tanh(raw[..., 1])
     return torch.stack([r * torch.cos(phi), r * torch.sin(phi)], dim=-1)
-
-
-def to_robot_frame(xy: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
-    """World points [N, 2] -> robot frame of ``pose`` [N, 3]."""
-    rel = xy - pose[:, :2]
-    c, s = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
-    return torch.stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]], dim=-1)
-
-
-def to_world_frame(xy: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
-    """Robot-frame points [N, 2] of ``pose`` [N, 3] -> world frame."""
-    c, s = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
-    return pose[:, :2] + torch.stack(
-        [c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]], dim=-1
-    )
 
 
 class SubgoalEnv(EnvBase):

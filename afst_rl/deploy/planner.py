@@ -40,7 +40,7 @@ from torch import nn
 
 from afst_rl import keys
 from afst_rl.deploy.policy import load_decision_net
-from afst_rl.sim import LocalMapRasterizer, beam_angles
+from afst_rl.sim import LocalMapRasterizer, beam_angles, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -71,11 +71,6 @@ class Command(NamedTuple):
     v: float
     omega: float
     d: float
-
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """Angles wrapped to [-pi, pi) [rad]."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 class Planner:
@@ -194,9 +189,9 @@ class Planner:
         key = (n, angle_min, inc)
         if self._layout_cache is not None and self._layout_cache[0] == key:
             return self._layout_cache[1]
-        angles = _wrap(angle_min + inc * np.arange(n))
+        angles = wrap_angle(angle_min + inc * np.arange(n))
         inc = abs(inc)  # a clockwise scan (negative increment) reads the same
-        gap = np.abs(_wrap(angles[None, :] - self.angles[:, None]))  # [B, n] [rad]
+        gap = np.abs(wrap_angle(angles[None, :] - self.angles[:, None]))  # [B, n] [rad]
         if not (gap.min(axis=1) <= inc / 2 + 1e-6).all():
             raise ValueError(
                 f"laser scan covers {math.degrees(angles.min()):.1f} to "

@@ -25,6 +25,7 @@ from afst_rl.sim import (
     beam_angles,
     cast_rays,
     sweep_arc,
+    to_robot_frame,
 )
 from afst_rl.world import Episode, Scenario, make_scenario
 
@@ -63,14 +64,6 @@ class RewardSpec:
     time: float = 12.0
     decision: float = 10.0
     tau_tp: float = 0.4
-
-
-def to_robot_frame(xy: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
-    """World points [..., 2] [m] -> the frame of robots at ``pose`` [..., 3] (x forward, y left)
-    [m]; ``pose`` broadcasts against the points."""
-    rel = xy - pose[..., :2]
-    c, s = torch.cos(pose[..., 2]), torch.sin(pose[..., 2])
-    return torch.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]], -1)
 
 
 class NavigationEnv(EnvBase):

@@ -1,7 +1,7 @@
 """Pure batched torch kernels of the simulator: arcs, collision along arcs, laser, local map."""
 
 from afst_rl.sim.field import ClearanceField
-from afst_rl.sim.kinematics import arc_pose, wrap_angle
+from afst_rl.sim.kinematics import arc_pose, to_robot_frame, to_world_frame, wrap_angle
 from afst_rl.sim.laser import beam_angles, cast_rays
 from afst_rl.sim.local_map import LocalMapRasterizer
 from afst_rl.sim.robot import RobotSpec
@@ -11,6 +11,8 @@ __all__ = [
     "ClearanceField",
     "arc_pose",
     "wrap_angle",
+    "to_robot_frame",
+    "to_world_frame",
     "cast_rays",
     "LocalMapRasterizer",
     "RobotSpec",

@@ -7,9 +7,26 @@ import math
 import torch
 
 
-def wrap_angle(theta: torch.Tensor) -> torch.Tensor:
-    """Wrap angles [rad] to (-pi, pi]."""
-    return math.pi - torch.remainder(math.pi - theta, 2 * math.pi)
+def wrap_angle(theta):
+    """Wrap angles [rad] to (-pi, pi], the project's one convention (a torch tensor or a numpy
+    array: ``%`` is the floored remainder for both)."""
+    return math.pi - (math.pi - theta) % (2 * math.pi)
+
+
+def to_robot_frame(xy: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+    """World points [..., 2] [m] -> the frame of robots at ``pose`` [..., 3] (x forward, y left)
+    [m]; ``pose`` broadcasts against the points."""
+    rel = xy - pose[..., :2]
+    c, s = torch.cos(pose[..., 2]), torch.sin(pose[..., 2])
+    return torch.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]], -1)
+
+
+def to_world_frame(xy: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
+    """Robot-frame points [..., 2] of robots at ``pose`` [..., 3] -> the world frame [m]."""
+    c, s = torch.cos(pose[..., 2]), torch.sin(pose[..., 2])
+    return pose[..., :2] + torch.stack(
+        [c * xy[..., 0] - s * xy[..., 1], s * xy[..., 0] + c * xy[..., 1]], dim=-1
+    )
 
 
 def arc_xy(pose: torch.Tensor, v: torch.Tensor, w: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
