@@ -124,3 +124,30 @@ def test_module_graph_sees_a_function_level_import(tmp_path, monkeypatch):
     graph = module_graph()
     assert graph["afst_rl.a.x"] == {"afst_rl.a", "afst_rl.a.y"}
     assert find_cycle(graph) is not None
+
+
+def test_the_deploy_path_imports_no_trainer_collector_or_evaluation():
+    """A robot needs the network, the action transform and the rasteriser: building a Planner
+    from a checkpoint imports no trainer (PPO, SDDQN), no collector or loss of torchrl, no
+    evaluation or baseline code (run in a fresh interpreter, so other tests' imports don't count)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from afst_rl.deploy import Planner; "
+        "Planner.from_checkpoint('checkpoints/afst.pt'); "
+        "print(sorted(m for m in sys.modules if m.startswith(('afst_rl.training.', "
+        "'afst_rl.evaluation', 'afst_rl.baselines', 'torchrl.collectors', 'torchrl.objectives'))))"
+    )
+    out = (
+        subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=PACKAGE.parent,
+        )
+        .stdout.strip()
+        .splitlines()[-1]
+    )
+    assert out == "['afst_rl.training.checkpoint']", out  # checkpoint.py: see issue 27's note

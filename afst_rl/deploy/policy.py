@@ -14,7 +14,9 @@ from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 
 from afst_rl import keys
-from afst_rl.training.checkpoint import CheckpointError
+from afst_rl.actions import ActionConfig
+from afst_rl.modules import NetworkSpec, make_actor
+from afst_rl.training.checkpoint import CheckpointError, load_checkpoint, load_state
 
 EXPORTABLE_KINDS = ("tp", "fixed", "direct3d")  # Gaussian actors whose mean maps to (v, omega, d)
 
@@ -39,27 +41,32 @@ class DecisionNet(nn.Module):
 
 def load_decision_net(checkpoint: str | Path) -> DecisionNet:
     """The :class:`DecisionNet` of a learned checkpoint (AFST, CAMDRL and the ablations), in
-    eval mode. SDDQN (discrete Q values) and GO-DWA (DWA inside each decision) have no
-    single-network decision and are refused with a clear error."""
-    from afst_rl.evaluation.policies import load_learned
-
-    loaded = load_learned(checkpoint)
-    kind = loaded.action.kind if loaded.action is not None else None
-    if kind not in EXPORTABLE_KINDS:
+    eval mode, built from the checkpoint's own config with the networks and transforms only (no
+    trainer, collector or evaluation code is imported). SDDQN (discrete Q values) and GO-DWA (DWA
+    inside each decision) have no single-network decision and are refused with a clear error."""
+    ckpt = load_checkpoint(checkpoint)
+    config = ckpt.get("config") or {}
+    ablation = config.get("ablation", "none")
+    name = config.get("method", "?") + ("" if ablation == "none" else f"-{ablation}")
+    action = ActionConfig(**config.get("action", {}))
+    if config.get("algorithm", "ppo") != "ppo" or action.kind not in EXPORTABLE_KINDS:
         raise CheckpointError(
-            f"checkpoint '{checkpoint}' holds a '{loaded.name}' policy (action kind {kind!r}); "
+            f"checkpoint '{checkpoint}' holds a '{name}' policy (action kind {action.kind!r}); "
             f"only Gaussian actors with action kinds {EXPORTABLE_KINDS} (afst, camdrl and the "
             "afst ablations) map an observation to (v, omega, d) in one network"
         )
-    if loaded.config.get("network", {}).get("trail", False):
+    spec = NetworkSpec.from_dict(config["network"]) if "network" in config else NetworkSpec()
+    if spec.trail:
         raise CheckpointError(
             f"checkpoint '{checkpoint}' reads the 'trail' observation (network.trail=true), "
             "which the exported network and the Planner do not track yet; export a checkpoint "
             "trained without it"
         )
+    actor = make_actor(action.dim, spec)
+    load_state(actor, ckpt["policy"], "policy", checkpoint)
     heads = [
         m.module
-        for m in loaded.policy.modules()
+        for m in actor.modules()
         if isinstance(m, TensorDictModule)
         and not isinstance(m, TensorDictSequential)  # the actor itself
         and list(m.out_keys[:1]) == [keys.LOC]
@@ -68,4 +75,4 @@ def load_decision_net(checkpoint: str | Path) -> DecisionNet:
         raise CheckpointError(
             f"checkpoint '{checkpoint}': expected one actor network writing '{keys.LOC}', found {len(heads)}"
         )
-    return DecisionNet(heads[0], loaded.action.transform()).eval()
+    return DecisionNet(heads[0], action.transform()).eval()
