@@ -10,6 +10,7 @@ scenario: null  # a single scenario (e.g. from_map) instead of the list
 episodes: 500
 mode: mode1
 max_decisions: null  # decisions before an episode times out (null: the env's, 200 in Mode1; GO-DWA: sub-goals)
+collision_check: arc  # arc: contact along the executed arc; end: at the end pose only (the authors' img_env)
 max_sim_time: null  # also time out after this much simulated time [s] (null: no time limit)
 seed: 100000  # test stream; training uses 1000 * seed + worker, validation 10000
 num_envs: 100  # robots evaluated in one batch

@@ -8,6 +8,7 @@ same last gradients in both networks.
 
 from __future__ import annotations
 
+import pytest
 import torch
 from tensordict import TensorDict
 from torch.testing import assert_close
@@ -102,3 +103,36 @@ def test_one_epoch_matches_the_previous_update_loop():
             assert_close(p, q, rtol=1e-5, atol=1e-6, msg=lambda m, n=name: f"{n}: {m}")
             assert_close(p.grad, q.grad, rtol=1e-4, atol=1e-6, msg=lambda m, n=name: f"{n}: {m}")
     assert any(not torch.equal(p, p0) for p, p0 in zip(actor.parameters(), initial, strict=True))
+
+
+@pytest.mark.parametrize(
+    ("minibatch", "policy_iters", "value_iters", "steps"),
+    [(0, 80, 80, (80, 80)), (0, 3, 5, (3, 5)), (128, 2, 1, (6, 3)), (100, 1, 1, (4, 4))],
+)
+def test_full_batch_and_minibatch_modes_take_the_gradient_steps_they_say(
+    minibatch, policy_iters, value_iters, steps
+):
+    """minibatch_size=0 (the paper's full-batch iterations, 80 + 80 per 2000 decisions): one
+    optimiser step per iteration; minibatches of M over B samples: ceil(B / M) per pass. Each
+    step of the full batch sees all 384 samples."""
+    cfg = PPOConfig(policy_iters=policy_iters, value_iters=value_iters, minibatch_size=minibatch)
+    actor, value = make_actor(2, SPEC, -0.5, [0.6, 0.0]), make_value(SPEC)
+    batch = _fixed_batch(actor).select(*update_keys(SPEC))
+    loss_module = make_loss(actor, value, cfg)
+    policy_opt = torch.optim.Adam(actor.parameters(), lr=cfg.policy_lr)
+    value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
+    counted = {"policy": 0, "value": 0}
+    sizes: list[int] = []
+    for name, opt in (("policy", policy_opt), ("value", value_opt)):
+        opt.register_step_post_hook(lambda *_, n=name: counted.__setitem__(n, counted[n] + 1))
+    real_forward = loss_module.forward
+
+    def forward(td):
+        sizes.append(td.numel())
+        return real_forward(td)
+
+    loss_module.forward = forward
+    update(batch, loss_module, policy_opt, value_opt, cfg)
+    assert (counted["policy"], counted["value"]) == steps
+    if minibatch == 0:
+        assert sizes == [384] * policy_iters

@@ -11,7 +11,7 @@ import torch
 from tiny_runs import tiny_config
 
 from afst_rl import keys
-from afst_rl.training import ppo
+from afst_rl.training import loop
 from afst_rl.training.collect import RayCollection
 from afst_rl.training.train import train
 from afst_rl.world import make_scenario
@@ -30,7 +30,7 @@ def _state(module) -> dict:
 
 def test_ray_collector_trains_afst_on_two_remote_collectors(tmp_path, monkeypatch, local_ray):
     seen: dict = {"batches": [], "remote_after_update": []}
-    real = ppo.make_collector
+    real = loop.make_collector
 
     def spy(cfg, actor, total_frames):
         collector = real(cfg, actor, total_frames)
@@ -54,7 +54,7 @@ def test_ray_collector_trains_afst_on_two_remote_collectors(tmp_path, monkeypatc
         collector.collector.iterator = iterator
         return collector
 
-    monkeypatch.setattr(ppo, "make_collector", spy)
+    monkeypatch.setattr(loop, "make_collector", spy)
     cfg = tiny_config(tmp_path / "run", collector="ray", workers=2, num_envs=4)
     result = train(cfg)
     assert (result["epoch"], result["frames"]) == (2, 128)

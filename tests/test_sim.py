@@ -418,3 +418,44 @@ def test_one_angle_wrap_for_tensors_and_arrays():
                 defined[node.name] = defined.get(node.name, 0) + 1
     assert defined["to_robot_frame"] == defined["to_world_frame"] == defined["wrap_angle"] == 1
     assert "_wrap" not in defined
+
+
+def _wall_env(collision_check: str):
+    """A 4 x 4 m room (0.05 m cells) with a 0.2 m wall at x = 1.9-2.1 m, y = 1-3 m; the robot
+    at (1, 2) heading +x, towards the wall; the goal out of the way at (3.5, 0.5)."""
+    from afst_rl.envs import NavigationEnv
+    from afst_rl.world import FromMap, GridMap
+
+    occ = np.zeros((80, 80), np.uint8)
+    occ[[0, -1], :] = occ[:, [0, -1]] = 1
+    occ[20:60, 38:42] = 1  # rows 20-59: y 1-3 m; columns 38-41: x 1.9-2.1 m
+    scenario = FromMap(GridMap(occ, 0.05), tasks=[[1.0, 2.0, 0.0, 3.5, 0.5]])
+    return NavigationEnv(scenario, num_envs=1, collision_check=collision_check)
+
+
+@pytest.mark.parametrize(
+    ("check", "d", "collided", "tau"),
+    [
+        ("arc", 3.0, True, (1.9 - 0.17 - 1.0) / 0.6),  # contact where the disc meets the wall
+        ("end", 3.0, False, 3.0),  # the end pose (x = 2.8 m) is free: through the wall
+        ("end", 1.7, True, 1.7),  # the end pose (x = 2.02 m) is inside the wall
+        ("arc", 1.0, False, 1.0),  # stops at x = 1.6 m, short of the wall in both
+        ("end", 1.0, False, 1.0),
+    ],
+)
+def test_collision_at_the_end_pose_only_against_a_hand_computed_wall(check, d, collided, tau):
+    from afst_rl import keys
+
+    env = _wall_env(check)
+    td = env.reset()
+    td[keys.ACTION] = torch.tensor([[0.6, 0.0, d]])
+    out = env.step(td)[keys.NEXT]
+    assert bool(out[keys.COLLISION]) is collided
+    assert float(out[keys.DURATION]) == pytest.approx(tau, abs=0.01)
+    if not collided or check == "end":
+        assert float(out[keys.POSE][0, 0]) == pytest.approx(1.0 + 0.6 * tau, abs=1e-4)
+
+
+def test_collision_check_is_validated():
+    with pytest.raises(ValueError, match="collision_check must be one of"):
+        _wall_env("somewhere")

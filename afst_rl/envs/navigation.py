@@ -30,6 +30,7 @@ from afst_rl.sim import (
 from afst_rl.world import Episode, Scenario, make_scenario
 
 MODES = ("mode1", "mode2")
+COLLISION_CHECKS = ("arc", "end")  # along the executed arc (ours), or at its end pose only
 
 
 def _seconds(value) -> float:
@@ -97,6 +98,8 @@ class NavigationEnv(EnvBase):
         n_beams: laser beams over 180 deg. Defaults to 90. laser_range: [m]. Defaults to 3.0.
         goal_radius: arrival radius [m]. Defaults to 0.3.
         max_duration: largest accepted d [s]. Defaults to 4.0.
+        collision_check: "arc" (contact anywhere along the executed arc, the default) or
+            "end" (the end pose only, as the authors' img_env; for evaluation comparisons).
         draw_in_thread: draw the next block of episodes in a worker thread. Defaults to False:
             on 2 cores the thread takes time from the step's own torch threads, and the
             simulator ran slower with it (docs/performance.md).
@@ -138,6 +141,7 @@ class NavigationEnv(EnvBase):
         scenario_kwargs: dict | None = None,
         device: str = "cpu",
         draw_in_thread: bool = False,
+        collision_check: str = "arc",
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -147,6 +151,11 @@ class NavigationEnv(EnvBase):
             raise ValueError(f"control_interval must be > 0 s, got {control_interval}")
         if not max_duration > 0:
             raise ValueError(f"max_duration must be > 0 s, got {max_duration}")
+        if collision_check not in COLLISION_CHECKS:
+            raise ValueError(
+                f"collision_check must be one of {COLLISION_CHECKS}, got {collision_check!r}"
+            )
+        self.collision_check = collision_check
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.robot = robot or RobotSpec()
         self.reward_params = reward or RewardSpec()
@@ -481,7 +490,15 @@ class NavigationEnv(EnvBase):
         self.last_command = torch.stack([v, w, d], dim=-1)  # executed command, [N, 3], for figures
         before = torch.linalg.vector_norm(self.goal_world - self.pose[:, :2], dim=-1)
         res = sweep_arc(
-            self.field, self.pose, v, w, d, self.goal_world, self.robot.radius, self.goal_radius
+            self.field,
+            self.pose,
+            v,
+            w,
+            d,
+            self.goal_world,
+            self.robot.radius,
+            self.goal_radius,
+            check_path=self.collision_check == "arc",
         )
         # executed arcs of this decision, [N, 1, 6] = (x, y, theta, v, omega, tau), for figures
         self.last_segments = torch.cat(

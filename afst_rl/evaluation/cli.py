@@ -119,6 +119,12 @@ def check_eval_settings(cfg) -> None:
     ):
         raise ValueError(f"resolution must be a positive number of m/px, got {resolution!r}")
     check_precision(str(cfg.get("precision", "fp32")))
+    from afst_rl.envs.navigation import COLLISION_CHECKS
+
+    if cfg.get("collision_check", "arc") not in COLLISION_CHECKS:
+        raise ValueError(
+            f"collision_check must be one of {COLLISION_CHECKS}, got {cfg.get('collision_check')!r}"
+        )
 
 
 def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
@@ -157,6 +163,8 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         )
         if cfg.get("max_decisions") is not None:
             common["max_decisions"] = int(cfg.max_decisions)
+        if cfg.get("collision_check", "arc") != "arc":
+            common["collision_check"] = str(cfg.collision_check)
         if loaded.action is None:
             env = NavigationEnv(scenario, **common)
         else:

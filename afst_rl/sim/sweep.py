@@ -47,6 +47,7 @@ def sweep_arc(
     goal_radius: float = 0.3,
     step: float = 0.025,
     refine: int = 4,
+    check_path: bool = True,
 ) -> ArcResult:
     """Drive each robot along its arc and stop at first contact or on reaching the goal.
 
@@ -61,6 +62,10 @@ def sweep_arc(
         pose: [N, 3] start poses; v, w, duration: [N] commanded (v [m/s], w [rad/s], d [s]).
         goal: [N, 2] goals [m]; radius: robot radius [m]; goal_radius: arrival radius [m].
         step: path-length sampling interval [m]. refine: bisection steps.
+        check_path: True checks collision along the arc (above). False checks it at the end
+            pose only, as the authors' img_env does: a colliding robot then drives its whole
+            command (tau = d) and ends where the arc ends; arrival is still checked along the
+            arc. For comparison only: the robot may pass through thin walls.
     """
     n = pose.shape[0]
     moving = v > 0
@@ -82,6 +87,8 @@ def sweep_arc(
     unsafe, near = events(xy)
     unsafe[:, 0] = False
     near[:, 0] = False
+    if not check_path:
+        unsafe[:, :-1] = False  # only the end pose counts
     unsafe &= moving[:, None]
     near &= moving[:, None]
     first_unsafe = _first_true(unsafe)
@@ -98,7 +105,7 @@ def sweep_arc(
         hit = torch.where(collided, u[:, 0], nr[:, 0] | u[:, 0])
         hi = torch.where(hit, mid, hi)
         lo = torch.where(hit, lo, mid)
-    tau = torch.where(collided, lo, torch.where(arrived, hi, duration))
+    tau = torch.where(collided, lo if check_path else duration, torch.where(arrived, hi, duration))
     tau = torch.where(event, tau, duration)
     end = arc_pose(pose, v, w, tau)
     return ArcResult(tau=tau, pose=end, collided=collided, arrived=arrived, distance=v * tau)

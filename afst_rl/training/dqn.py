@@ -10,9 +10,8 @@ transitions before its first update.
 from __future__ import annotations
 
 import math
-import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import torch
 from tensordict import TensorDict
@@ -24,26 +23,10 @@ from torchrl.objectives import SoftUpdate
 from afst_rl import keys
 from afst_rl.baselines.sddqn import make_qnet, make_sddqn_loss
 from afst_rl.modules.precision import set_precision
-from afst_rl.training.checkpoint import (
-    CheckpointError,
-    load_checkpoint,
-    load_optimizer,
-    load_state,
-    save_checkpoint,
-)
-from afst_rl.training.collect import batch_stats, make_collector
-from afst_rl.training.logging import make_logger
-from afst_rl.training.run import (
-    TrainConfig,
-    end_epoch,
-    init_checkpoint,
-    new_counters,
-    positive_integers,
-    progress_bar,
-    run_record,
-    start_run,
-    stop_reason,
-)
+from afst_rl.training.checkpoint import CheckpointError, load_optimizer, load_state
+from afst_rl.training.collect import batch_stats
+from afst_rl.training.loop import run_epochs
+from afst_rl.training.run import TrainConfig, init_checkpoint, start_run
 
 
 @dataclass
@@ -66,7 +49,6 @@ class DQNConfig(TrainConfig):
             raise ValueError(
                 f"DQNConfig is for algorithm='dqn', got {self.algorithm!r} (PPO: PPOConfig)"
             )
-        positive_integers(self, "replay_size", "batch_size", "updates_per_batch")
 
 
 def build_qnet(cfg: DQNConfig):
@@ -74,27 +56,39 @@ def build_qnet(cfg: DQNConfig):
     return make_qnet(cfg.network, cfg.action.dim)
 
 
-def train_dqn(cfg: DQNConfig) -> dict:
-    """Train SDDQN; same run-directory layout, logs and checkpoints as PPO."""
-    run_dir = start_run(cfg)
+class DQNLearner:
+    """SDDQN's part of the epoch (:class:`~afst_rl.training.loop.Learner`): the Q network and
+    its target, epsilon-greedy collection, the replay buffer and the double-DQN updates."""
 
-    qnet = set_precision(build_qnet(cfg), cfg.precision)  # collection and the loss's Q and target
-    loss_module = make_sddqn_loss(qnet, cfg.gamma)
-    target_update = SoftUpdate(loss_module, tau=cfg.target_tau)
-    optimizer = torch.optim.Adam(loss_module.value_network_params.parameters(), lr=cfg.q_lr)
-    greedy = EGreedyModule(
-        qnet.spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end, annealing_num_steps=cfg.eps_frames
-    )
-    explore = TensorDictSequential(qnet, greedy)
-    buffer = ReplayBuffer(storage=LazyTensorStorage(cfg.replay_size), batch_size=cfg.batch_size)
+    def __init__(self, cfg: DQNConfig) -> None:
+        self.cfg = cfg
+        # the precision covers collection and the loss's Q and target networks
+        self.qnet = set_precision(build_qnet(cfg), cfg.precision)
+        self.loss_module = make_sddqn_loss(self.qnet, cfg.gamma)
+        self.target_update = SoftUpdate(self.loss_module, tau=cfg.target_tau)
+        self.optimizer = torch.optim.Adam(
+            self.loss_module.value_network_params.parameters(), lr=cfg.q_lr
+        )
+        self.greedy = EGreedyModule(
+            self.qnet.spec,
+            eps_init=cfg.eps_init,
+            eps_end=cfg.eps_end,
+            annealing_num_steps=cfg.eps_frames,
+        )
+        self.acting = TensorDictSequential(self.qnet, self.greedy)
+        self.policy = self.qnet
+        self.buffer = ReplayBuffer(
+            storage=LazyTensorStorage(cfg.replay_size), batch_size=cfg.batch_size
+        )
+        if cfg.init_from and not cfg.resume:  # fine-tuning: the weights (target = online)
+            load_state(self.qnet, init_checkpoint(cfg)["policy"], "Q", cfg.init_from)
+            self.loss_module.target_value_network_params.data.update_(
+                self.loss_module.value_network_params.data
+            )
 
-    counters = new_counters()
-    if cfg.init_from and not cfg.resume:  # fine-tuning: the weights (target = online), no state
-        load_state(qnet, init_checkpoint(cfg)["policy"], "Q", cfg.init_from)
-        loss_module.target_value_network_params.data.update_(loss_module.value_network_params.data)
-    if cfg.resume:
-        ckpt = load_checkpoint(cfg.resume)
-        load_state(qnet, ckpt["policy"], "Q", cfg.resume)
+    def load(self, ckpt: dict) -> None:
+        cfg, loss_module = self.cfg, self.loss_module
+        load_state(self.qnet, ckpt["policy"], "Q", cfg.resume)
         target = ckpt.get("q_target")  # checkpoints before it was saved: the online weights
         if target is not None and set(target) != set(ckpt["policy"]):
             raise CheckpointError(
@@ -107,82 +101,48 @@ def train_dqn(cfg: DQNConfig) -> dict:
             else loss_module.value_network_params.data
         )
         loss_module.target_value_network_params.data.update_(target)
-        load_optimizer(optimizer, ckpt["q_opt"], cfg.q_lr)
-        counters.update(ckpt["counters"])
-        greedy.step(counters["frames"])
+        load_optimizer(self.optimizer, ckpt["q_opt"], cfg.q_lr)
+        self.greedy.step(ckpt["counters"]["frames"])
 
-    def checkpoint(name: str, extra: dict | None = None) -> Path:
-        return save_checkpoint(
-            run_dir / name,
-            {
-                **run_record(cfg),
-                "policy": qnet.state_dict(),
-                "q_opt": optimizer.state_dict(),
-                "q_target": loss_module.target_value_network_params.data.flatten_keys(
-                    "."
-                ).to_dict(),
-                "counters": dict(counters),
-                **(extra or {}),
-            },
-        )
+    def state(self) -> dict:
+        target = self.loss_module.target_value_network_params.data.flatten_keys(".")
+        return {
+            "policy": self.qnet.state_dict(),
+            "q_opt": self.optimizer.state_dict(),
+            "q_target": target.to_dict(),
+        }
 
-    remaining = cfg.total_frames - counters["frames"]
-    if stop_reason(cfg, counters) is not None:
-        return counters
-    logger = make_logger(cfg.logger, run_dir)
-    collector = make_collector(cfg, explore, remaining)
-    bar = progress_bar(cfg, counters)
-    wall_start = time.perf_counter() - counters["wall_time"]
-    metrics: dict = {}
-    try:
-        epoch_start = time.perf_counter()
-        for data in collector:
-            collect_time = time.perf_counter() - epoch_start
-            stats = batch_stats(data)
-            data[keys.NEXT, keys.REWARD] = data[keys.NEXT, keys.REWARD] * cfg.reward_scale
-            flat = data.reshape(-1)
-            buffer.extend(flat.exclude("episode_reward", (keys.NEXT, "episode_reward")).cpu())
-            learn_start = time.perf_counter()
-            loss_value = math.nan
-            if len(buffer) >= cfg.batch_size * 4:
-                for _ in range(cfg.updates_per_batch):
-                    sample = buffer.sample()
-                    loss = loss_module(sample)["loss"]
-                    optimizer.zero_grad(set_to_none=True)
-                    loss.backward()
-                    torch.nn.utils.clip_grad_norm_(
-                        loss_module.value_network_params.parameters(), cfg.max_grad_norm
-                    )
-                    optimizer.step()
-                    target_update.step()
-                    loss_value = float(loss.detach())
-            greedy.step(flat.numel())
-            collector.update_policy_weights_()
-            learn_time = time.perf_counter() - learn_start
+    def learn(self, data) -> dict:
+        cfg = self.cfg
+        stats = batch_stats(data)
+        data[keys.NEXT, keys.REWARD] = data[keys.NEXT, keys.REWARD] * cfg.reward_scale
+        flat = data.reshape(-1)
+        self.buffer.extend(flat.exclude("episode_reward", (keys.NEXT, "episode_reward")).cpu())
+        loss_value = math.nan
+        if len(self.buffer) >= cfg.batch_size * 4:
+            for _ in range(cfg.updates_per_batch):
+                sample = self.buffer.sample()
+                loss = self.loss_module(sample)["loss"]
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(
+                    self.loss_module.value_network_params.parameters(), cfg.max_grad_norm
+                )
+                self.optimizer.step()
+                self.target_update.step()
+                loss_value = float(loss.detach())
+        self.greedy.step(flat.numel())
+        return {**stats, "loss": loss_value, "epsilon": float(self.greedy.eps)}
 
-            counters["epoch"] += 1
-            counters["frames"] += flat.numel()
-            counters["wall_time"] = time.perf_counter() - wall_start
-            metrics = {
-                **stats,
-                "loss": loss_value,
-                "epsilon": float(greedy.eps),
-                "decisions_per_s": flat.numel() / (collect_time + learn_time),
-                "frames": counters["frames"],
-                "wall_time": counters["wall_time"],
-            }
-            postfix = {
-                "ep": counters["epoch"],
-                "sr": f"{stats.get('success_rate', float('nan')):.2f}",
-                "eps": f"{float(greedy.eps):.2f}",
-            }
-            if end_epoch(
-                cfg, qnet, counters, metrics, checkpoint, logger, bar, flat.numel(), postfix
-            ):
-                break
-            epoch_start = time.perf_counter()
-    finally:
-        collector.shutdown()
-        bar.close()
-    checkpoint("last.pt")
-    return {**counters, **metrics}
+    def postfix(self, metrics: dict) -> dict:
+        return {
+            "sr": f"{metrics.get('success_rate', float('nan')):.2f}",
+            "eps": f"{metrics['epsilon']:.2f}",
+        }
+
+
+def train_dqn(cfg: DQNConfig, on_epoch: Callable[[dict], None] | None = None) -> dict:
+    """Train SDDQN; same run-directory layout, logs and checkpoints as PPO (``on_epoch`` as
+    :func:`~afst_rl.training.ppo.train_ppo`'s)."""
+    run_dir = start_run(cfg)
+    return run_epochs(cfg, run_dir, DQNLearner(cfg), on_epoch)

@@ -12,7 +12,6 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import torch
 from torchrl.objectives import ClipPPOLoss
@@ -24,25 +23,10 @@ from afst_rl.modules.networks import observation_keys
 from afst_rl.modules.precision import set_precision
 from afst_rl.objectives import ESTIMATORS, make_estimator
 from afst_rl.objectives.shaping import add_potential_shaping
-from afst_rl.training.checkpoint import (
-    load_checkpoint,
-    load_optimizer,
-    load_state,
-    save_checkpoint,
-)
-from afst_rl.training.collect import batch_stats, make_collector
-from afst_rl.training.logging import make_logger
-from afst_rl.training.run import (
-    TrainConfig,
-    end_epoch,
-    init_checkpoint,
-    new_counters,
-    positive_integers,
-    progress_bar,
-    run_record,
-    start_run,
-    stop_reason,
-)
+from afst_rl.training.checkpoint import load_optimizer, load_state
+from afst_rl.training.collect import batch_stats
+from afst_rl.training.loop import run_epochs
+from afst_rl.training.run import TrainConfig, init_checkpoint, start_run
 
 # What the clipped objective and the value loss read from the batch, besides the observations
 # the networks read (observation_keys of the network spec).
@@ -87,9 +71,6 @@ class PPOConfig(TrainConfig):
             )
         if self.estimator not in ESTIMATORS:
             raise ValueError(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
-        positive_integers(self, "policy_iters", "value_iters")
-        if not 0 <= self.lmbda <= 1:
-            raise ValueError(f"need 0 <= lmbda <= 1, got lmbda={self.lmbda}")
 
 
 def estimate_advantage(data, value, advantage, bootstrap_timeouts: bool = True) -> None:
@@ -205,6 +186,71 @@ def update(batch, loss_module: ClipPPOLoss, policy_opt, value_opt, cfg: PPOConfi
     }
 
 
+class PPOLearner:
+    """PPO's part of the epoch (:class:`~afst_rl.training.loop.Learner`): the Gaussian actor
+    (which also collects) and the value network, their optimisers, EGAE and the PPO update."""
+
+    def __init__(self, cfg: PPOConfig) -> None:
+        self.cfg = cfg
+        self.actor, self.value = build_networks(cfg)
+        set_precision(self.actor, cfg.precision)  # the collection policy too: it is this actor
+        set_precision(self.value, cfg.precision)
+        self.loss_module = make_loss(self.actor, self.value, cfg)
+        # The estimator reads V(s) and V(s') that the loop writes with one plain call each.
+        self.advantage = make_estimator(cfg.estimator, None, cfg.gamma, cfg.lmbda)
+        self.policy_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.policy_lr)
+        self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr)
+        if cfg.init_from and not cfg.resume:  # fine-tuning: the weights, nothing else
+            start = init_checkpoint(cfg)
+            load_state(self.actor, start["policy"], "policy", cfg.init_from)
+            load_state(self.value, start["value"], "value", cfg.init_from)
+        self.acting = self.policy = self.actor
+
+    def load(self, ckpt: dict) -> None:
+        cfg = self.cfg
+        load_state(self.actor, ckpt["policy"], "policy", cfg.resume)
+        load_state(self.value, ckpt["value"], "value", cfg.resume)
+        load_optimizer(self.policy_opt, ckpt["policy_opt"], cfg.policy_lr)
+        load_optimizer(self.value_opt, ckpt["value_opt"], cfg.value_lr)
+        torch.manual_seed(cfg.seed + ckpt["counters"]["epoch"])
+
+    def state(self) -> dict:
+        return {
+            "policy": self.actor.state_dict(),
+            "value": self.value.state_dict(),
+            "policy_opt": self.policy_opt.state_dict(),
+            "value_opt": self.value_opt.state_dict(),
+        }
+
+    def learn(self, data) -> dict:
+        cfg = self.cfg
+        start = time.perf_counter()
+        stats = batch_stats(data)
+        if cfg.potential_shaping:
+            add_potential_shaping(data, cfg.gamma, RewardSpec.approach)
+        data[keys.NEXT, keys.REWARD] = data[keys.NEXT, keys.REWARD] * cfg.reward_scale
+        # EGAE over [envs, time]: the collector returns [N, T] (workers stacked on dim 0).
+        data = data.reshape(-1, cfg.frames_per_batch // (cfg.num_envs * cfg.workers))
+        estimate_advantage(data, self.value, self.advantage, cfg.bootstrap_timeouts)
+        # Only what the losses read is indexed per minibatch (not the next observations).
+        batch = data.reshape(-1).select(*update_keys(cfg.network))
+        advantaged = time.perf_counter()
+        losses = update(batch, self.loss_module, self.policy_opt, self.value_opt, cfg)
+        return {
+            **stats,
+            **losses,
+            "log_std": policy_log_std(self.actor),
+            "advantage_s": advantaged - start,
+        }
+
+    def postfix(self, metrics: dict) -> dict:
+        return {
+            "sr": f"{metrics.get('success_rate', float('nan')):.2f}",
+            "d": f"{metrics['mean_duration']:.2f}",
+            "dps": f"{metrics['decisions_per_s']:.0f}",
+        }
+
+
 def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) -> dict:
     """Train and return the final metrics. Writes config.json, checkpoints and logs to run_dir.
 
@@ -214,99 +260,4 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
             ``collect_s``, ``advantage_s``, ``policy_s``, ``value_s`` [s]) before validation.
     """
     run_dir = start_run(cfg)
-
-    actor, value = build_networks(cfg)
-    set_precision(actor, cfg.precision)  # the collection policy too: the collector runs this actor
-    set_precision(value, cfg.precision)
-    loss_module = make_loss(actor, value, cfg)
-    # The estimator reads V(s) and V(s') that the loop writes with one plain call each.
-    advantage = make_estimator(cfg.estimator, None, cfg.gamma, cfg.lmbda)
-    policy_opt = torch.optim.Adam(actor.parameters(), lr=cfg.policy_lr)
-    value_opt = torch.optim.Adam(value.parameters(), lr=cfg.value_lr)
-
-    counters = new_counters()
-    if cfg.init_from and not cfg.resume:  # fine-tuning: the weights, nothing else
-        start = init_checkpoint(cfg)
-        load_state(actor, start["policy"], "policy", cfg.init_from)
-        load_state(value, start["value"], "value", cfg.init_from)
-    if cfg.resume:
-        ckpt = load_checkpoint(cfg.resume)
-        load_state(actor, ckpt["policy"], "policy", cfg.resume)
-        load_state(value, ckpt["value"], "value", cfg.resume)
-        load_optimizer(policy_opt, ckpt["policy_opt"], cfg.policy_lr)
-        load_optimizer(value_opt, ckpt["value_opt"], cfg.value_lr)
-        counters.update(ckpt["counters"])
-        torch.manual_seed(cfg.seed + counters["epoch"])
-
-    def checkpoint(name: str, extra: dict | None = None) -> Path:
-        return save_checkpoint(
-            run_dir / name,
-            {
-                **run_record(cfg),
-                "policy": actor.state_dict(),
-                "value": value.state_dict(),
-                "policy_opt": policy_opt.state_dict(),
-                "value_opt": value_opt.state_dict(),
-                "counters": dict(counters),
-                **(extra or {}),
-            },
-        )
-
-    remaining = cfg.total_frames - counters["frames"]
-    if stop_reason(cfg, counters) is not None:
-        return counters
-    logger = make_logger(cfg.logger, run_dir)
-    collector = make_collector(cfg, actor, remaining)
-    bar = progress_bar(cfg, counters)
-    wall_start = time.perf_counter() - counters["wall_time"]
-    metrics: dict = {}
-    try:
-        epoch_start = time.perf_counter()
-        for data in collector:
-            collected = time.perf_counter()
-            stats = batch_stats(data)
-            if cfg.potential_shaping:
-                add_potential_shaping(data, cfg.gamma, RewardSpec.approach)
-            data[keys.NEXT, keys.REWARD] = data[keys.NEXT, keys.REWARD] * cfg.reward_scale
-            # EGAE over [envs, time]: the collector returns [N, T] (workers stacked on dim 0).
-            data = data.reshape(-1, cfg.frames_per_batch // (cfg.num_envs * cfg.workers))
-            estimate_advantage(data, value, advantage, cfg.bootstrap_timeouts)
-            # Only what the losses read is indexed per minibatch (not the next observations).
-            batch = data.reshape(-1).select(*update_keys(cfg.network))
-            advantaged = time.perf_counter()
-            losses = update(batch, loss_module, policy_opt, value_opt, cfg)
-            collector.update_policy_weights_()
-            updated = time.perf_counter()
-
-            counters["epoch"] += 1
-            counters["frames"] += batch.numel()
-            counters["wall_time"] = updated - wall_start
-            metrics = {
-                **stats,
-                **losses,
-                "log_std": policy_log_std(actor),
-                "decisions_per_s": batch.numel() / (updated - epoch_start),
-                "collect_s": collected - epoch_start,
-                "advantage_s": advantaged - collected,
-                "learn_s": updated - collected,
-                "frames": counters["frames"],
-                "wall_time": counters["wall_time"],
-            }
-            if on_epoch is not None:
-                on_epoch(metrics)
-            postfix = {
-                "ep": counters["epoch"],
-                "sr": f"{stats.get('success_rate', float('nan')):.2f}",
-                "d": f"{stats['mean_duration']:.2f}",
-                "dps": f"{metrics['decisions_per_s']:.0f}",
-            }
-            if end_epoch(
-                cfg, actor, counters, metrics, checkpoint, logger, bar, batch.numel(), postfix
-            ):
-                break
-            epoch_start = time.perf_counter()
-    finally:
-        collector.shutdown()
-        bar.close()
-    checkpoint("last.pt")
-    return {**counters, **metrics}
+    return run_epochs(cfg, run_dir, PPOLearner(cfg), on_epoch)

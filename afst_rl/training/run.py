@@ -108,14 +108,6 @@ class TrainConfig:
         return cls(**{k: v for k, v in d.items() if k in known})
 
 
-def positive_integers(cfg, *names: str) -> None:
-    """Raise ValueError unless each named setting of ``cfg`` is an integer >= 1."""
-    for name in names:
-        value = getattr(cfg, name)
-        if not (isinstance(value, int) and value >= 1):
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
-
-
 def _integer(low: int) -> tuple:
     what = {0: "a non-negative integer", 1: "a positive integer"}.get(low, f"an integer >= {low}")
     return (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low), what
