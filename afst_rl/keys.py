@@ -4,6 +4,10 @@
 LOCAL_MAP = "local_map"  # float [*, 1, 48, 48], egocentric occupancy levels (see sim.local_map)
 GOAL = "goal"  # float [*, 2], goal (x forward, y left) in the robot frame [m]
 TRAIL = "trail"  # float [*, 4], two breadcrumbs of the driven path in the robot frame [m]
+# float [*, 3, 3]: (x [m], y [m], yaw to the goal [rad]) of the goal in the robot frame at this
+# and the two previous decisions, newest first, zeros before the episode's start (the authors'
+# stacked state vector; read by network.goal_frames > 1 policies)
+GOAL_HISTORY = "goal_history"
 
 # SMDP bookkeeping emitted by the environment.
 DURATION = "duration"  # float [*, 1], executed time tau of the last decision [s]

@@ -430,6 +430,7 @@ BAD_VALUES = {
     "network.pool": 0,
     "network.map_hidden": -1,
     "network.hidden_layers": 0,
+    "network.goal_frames": 4,
     "init_loc": [math.nan, 0.0],
     "init_log_std": math.inf,
     "lmbda": 1.5,

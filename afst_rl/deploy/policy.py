@@ -56,6 +56,12 @@ def load_decision_net(checkpoint: str | Path) -> DecisionNet:
             "afst ablations) map an observation to (v, omega, d) in one network"
         )
     spec = NetworkSpec.from_dict(config["network"]) if "network" in config else NetworkSpec()
+    if spec.goal_frames > 1:
+        raise CheckpointError(
+            f"checkpoint '{checkpoint}' reads {spec.goal_frames} stacked goal frames "
+            "(network.goal_frames), which the exported network and the Planner do not track "
+            "yet; export a checkpoint trained with goal_frames=1"
+        )
     if spec.trail:
         raise CheckpointError(
             f"checkpoint '{checkpoint}' reads the 'trail' observation (network.trail=true), "

@@ -74,7 +74,10 @@ class NavigationEnv(EnvBase):
     **clipped** to v in [0, v_m], |omega| <= omega_m, d in [0, max_duration]; NaN or inf raise.
 
     Observations: ``local_map`` [N, 1, 48, 48], ``goal`` [N, 2] (robot frame), ``trail`` [N, 4]
-    (two breadcrumbs of the driven path, robot frame; read by ``network.trail`` policies), ``duration``
+    (two breadcrumbs of the driven path, robot frame; read by ``network.trail`` policies),
+    ``goal_history`` [N, 3, 3] (the goal's (x, y, yaw) in the robot frame at this and the two
+    previous decisions, newest first, zeros before the episode began; read by
+    ``network.goal_frames`` > 1 policies), ``duration``
     [N, 1], and per-robot episode information (pose, goal_world, collision, arrival,
     path_length, sim_time, decisions, episode).
 
@@ -107,6 +110,7 @@ class NavigationEnv(EnvBase):
     """
 
     TRAIL_SPACING = 0.5  # [m] between the breadcrumbs of the "trail" observation
+    GOAL_FRAMES = 3  # decisions stacked in the "goal_history" observation
     # entries about the last step rather than the robot's state (see _reset_proc_data)
     STEP_OUTCOME = (
         keys.DURATION,
@@ -203,6 +207,7 @@ class NavigationEnv(EnvBase):
                 keys.LOCAL_MAP: Bounded(0.0, 1.0, shape=(n, 1, s, s)),
                 keys.GOAL: Unbounded(shape=(n, 2)),
                 keys.TRAIL: Unbounded(shape=(n, 4)),
+                keys.GOAL_HISTORY: Unbounded(shape=(n, self.GOAL_FRAMES, 3)),
                 keys.DURATION: Bounded(0.0, self.max_duration, shape=(n, 1)),
                 keys.POSE: Unbounded(shape=(n, 3)),
                 keys.GOAL_WORLD: Unbounded(shape=(n, 2)),
@@ -254,6 +259,7 @@ class NavigationEnv(EnvBase):
         self.local_map = torch.zeros(n, 1, self.rasterizer.size, self.rasterizer.size)
         self.goal_local = torch.zeros(n, 2)
         self.trail_world = torch.zeros(n, 2, 2)  # [N, crumb, xy]: newest breadcrumb first [m]
+        self.goal_history = torch.zeros(n, self.GOAL_FRAMES, 3)  # [N, frame, (x, y, yaw)]
         self.last_command = torch.zeros(n, 3)
         self.last_segments = torch.zeros(n, 1, 6)
 
@@ -291,6 +297,7 @@ class NavigationEnv(EnvBase):
             keys.LOCAL_MAP: self.local_map,
             keys.GOAL: self.goal_local,
             keys.TRAIL: self._trail_local(),
+            keys.GOAL_HISTORY: self.goal_history,
             keys.DURATION: duration.unsqueeze(-1),
             keys.POSE: self.pose.clone(),
             keys.GOAL_WORLD: self.goal_world.clone(),
@@ -301,6 +308,11 @@ class NavigationEnv(EnvBase):
             keys.DECISIONS: self.decisions.unsqueeze(-1).clone(),
             keys.EPISODE: self.episode_index.unsqueeze(-1).clone(),
         }
+
+    def _goal_frame(self, idx: torch.Tensor | None = None) -> torch.Tensor:
+        """[M, 3] (x, y, yaw) of the robot-frame goal of robots ``idx`` (all if None)."""
+        goal = self.goal_local if idx is None else self.goal_local[idx]
+        return torch.cat([goal, torch.atan2(goal[:, 1:2], goal[:, 0:1])], dim=-1)
 
     def _trail_local(self) -> torch.Tensor:
         """[N, 4]: the two breadcrumbs (newest first) in the robot frame (x forward, y left) [m]."""
@@ -415,6 +427,10 @@ class NavigationEnv(EnvBase):
         if idx.numel():
             self._load_episodes(idx)
         self.trail_world[idx] = self.pose[idx, None, :2].expand(-1, 2, -1)
+        history = self.goal_history.clone()  # out of place: tensors handed out stay unchanged
+        history[idx] = 0.0
+        history[idx, 0] = self._goal_frame(idx)
+        self.goal_history = history
         self.path_length[idx] = 0.0
         self.sim_time[idx] = 0.0
         self.decisions[idx] = 0
@@ -523,6 +539,7 @@ class NavigationEnv(EnvBase):
             (self.decisions >= self.max_decisions) | (self.sim_time >= self.max_sim_time)
         )
         self._observe()
+        self.goal_history = torch.cat([self._goal_frame()[:, None], self.goal_history[:, :-1]], 1)
         out = self._output(res.tau, res.collided, res.arrived)
         out[keys.REWARD] = reward.unsqueeze(-1)
         out[keys.TERMINATED] = terminated.unsqueeze(-1)

@@ -38,6 +38,10 @@ class NetworkSpec:
         map_hidden: width of an FC + ReLU layer over the flattened CNN output (0 = none).
             Defaults to 0.
         hidden_layers: fused hidden layers (each ``hidden`` wide, ReLU). Defaults to 1.
+        goal_frames: decisions of goal state the network reads: 1 = the current goal only;
+            2 or 3 also read the ``goal_history`` observation's previous (x, y, yaw) frames
+            (the authors' state vector stacks 3, zero-padded at an episode's start). Defaults
+            to 1.
     """
 
     channels: tuple[int, ...] = (8, 16, 16)
@@ -50,6 +54,7 @@ class NetworkSpec:
     pool: int = 1
     map_hidden: int = 0
     hidden_layers: int = 1
+    goal_frames: int = 1
 
     def layer_kernels(self) -> tuple[int, ...]:
         """The kernel size of each conv layer."""
@@ -85,7 +90,20 @@ class NetworkSpec:
 
 def observation_keys(spec: NetworkSpec | None = None) -> list[str]:
     """The observation keys a network of ``spec`` reads, in its forward's argument order."""
-    return [keys.LOCAL_MAP, keys.GOAL] + ([keys.TRAIL] if spec is not None and spec.trail else [])
+    spec = spec or NetworkSpec()
+    return (
+        [keys.LOCAL_MAP, keys.GOAL]
+        + ([keys.TRAIL] if spec.trail else [])
+        + ([keys.GOAL_HISTORY] if spec.goal_frames > 1 else [])
+    )
+
+
+def history_features(goal_history: torch.Tensor, frames: int) -> torch.Tensor:
+    """[B, 3, 3] goal history (newest first) -> [B, 3 (frames - 1)]: the previous ``frames - 1``
+    frames' (x/5, y/5, yaw/pi); zeros where the episode had not begun."""
+    previous = goal_history[:, 1:frames]
+    scale = previous.new_tensor([5.0, 5.0, torch.pi])
+    return (previous / scale).reshape(goal_history.shape[0], -1)
 
 
 def goal_features(goal: torch.Tensor) -> torch.Tensor:
@@ -133,7 +151,8 @@ class NavigationNet(nn.Module):
             layers += [nn.Flatten()]
         self.cnn = nn.Sequential(*layers).to(memory_format=torch.channels_last)
         self.trail = spec.trail
-        goal_in = 5 + 4 * spec.trail
+        self.goal_frames = spec.goal_frames
+        goal_in = 5 + 4 * spec.trail + 3 * (spec.goal_frames - 1)
         if spec.goal_hidden:
             self.goal_mlp = nn.Sequential(nn.Linear(goal_in, spec.goal_hidden), nn.ReLU())
         else:
@@ -145,21 +164,35 @@ class NavigationNet(nn.Module):
         self.head = nn.Linear(spec.hidden, out_dim)
 
     def forward(
-        self, local_map: torch.Tensor, goal: torch.Tensor, trail: torch.Tensor | None = None
+        self, local_map: torch.Tensor, goal: torch.Tensor, *extra: torch.Tensor
     ) -> torch.Tensor:
+        """``extra``: the ``trail`` [B, 4] (network.trail) and then the ``goal_history``
+        [B, 3, 3] (network.goal_frames > 1) observations, in :func:`observation_keys` order
+        (a network that reads neither ignores one passed, as before goal_frames)."""
         batch = local_map.shape[:-3]
         m = local_map.reshape(-1, *local_map.shape[-3:]).contiguous(
             memory_format=torch.channels_last
         )
         g = goal_features(goal.reshape(-1, 2))
+        wanted = observation_keys(self._spec_flags())[2:]
+        if len(extra) < len(wanted):
+            raise ValueError(
+                f"this network also reads the observations {wanted} (network.trail / "
+                f"network.goal_frames), got {len(extra)} of them"
+            )
+        extras = dict(zip(wanted, extra))  # noqa: B905 - one it does not read is ignored
         if self.trail:
-            if trail is None:
-                raise ValueError("this network reads the 'trail' observation (network.trail)")
-            g = torch.cat([g, trail.reshape(-1, 4) / 5.0], dim=-1)
+            g = torch.cat([g, extras[keys.TRAIL].reshape(-1, 4) / 5.0], dim=-1)
+        if self.goal_frames > 1:
+            history = extras[keys.GOAL_HISTORY].reshape(-1, 3, 3)
+            g = torch.cat([g, history_features(history, self.goal_frames)], dim=-1)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.precision == "bf16"):
             z = torch.cat([self.cnn(m), self.goal_mlp(g)], dim=-1)
             h = self.fuse(z)
         return self.head(h.float()).reshape(*batch, -1)
+
+    def _spec_flags(self) -> NetworkSpec:
+        return NetworkSpec(trail=self.trail, goal_frames=self.goal_frames)
 
 
 def make_actor(

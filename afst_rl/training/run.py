@@ -183,6 +183,10 @@ SETTING_RULES: dict[str, tuple] = {
     "network.pool": _integer(1),
     "network.map_hidden": _integer(0),
     "network.hidden_layers": _integer(1),
+    "network.goal_frames": (
+        lambda v: isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= 3,
+        "an integer from 1 to 3 (the env stacks 3 goal frames)",
+    ),
     # PPOConfig
     "init_loc": _optional(_list_of(_number())),
     "init_log_std": _number(),

@@ -12,3 +12,4 @@ hidden_layers: 2
 goal_hidden: 0
 map_size: 48
 trail: false
+goal_frames: 1  # 3: also read the goal's (x, y, yaw) at the two previous decisions (the authors' state vector)

@@ -10,3 +10,4 @@ hidden_layers: 1
 goal_hidden: 64
 map_size: 48
 trail: false
+goal_frames: 1  # 3: also read the goal's (x, y, yaw) at the two previous decisions (the authors' state vector)

@@ -10,3 +10,4 @@ hidden_layers: 1
 goal_hidden: 64  # 0: the goal features go straight into the fused layer
 map_size: 48
 trail: false  # true: also read the "trail" observation (breadcrumbs; not in the paper)
+goal_frames: 1  # 3: also read the goal's (x, y, yaw) at the two previous decisions (the authors' state vector)
