@@ -19,6 +19,7 @@ scenario: sparse
 map: null  # scenario=from_map: a ROS map YAML (or a gray image) to train on
 map_resolution: 0.05  # [m/px] of a gray-image map (a ROS YAML states its own)
 tasks: null  # scenario=from_map: CSV of x,y,yaw,goal_x,goal_y rows (null: random reachable pairs)
+episodes_per_layout: 8  # training envs: consecutive episodes on one drawn layout (1: a layout each)
 init_from: null  # a checkpoint whose weights a fresh run starts from (fine-tuning); resume= continues a run
 mode: mode1
 resume: null  # path to a checkpoint (last.pt) to continue from, counters included; auto: continue

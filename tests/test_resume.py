@@ -425,6 +425,7 @@ BAD_VALUES = {
     "network.map_size": 0,
     "network.trail": "yes",
     "map_resolution": 0,
+    "episodes_per_layout": 0,
     "network.kernels": [3, 0],
     "network.stride": 0,
     "network.pool": 0,

@@ -127,3 +127,30 @@ def test_disk_full_during_a_save_keeps_the_previous_checkpoint(tmp_path, cli, mo
     assert (run / "last.pt").read_bytes() == before
     assert load_checkpoint(run / "last.pt")["counters"]["frames"] == 64
     assert not list(run.glob("*.tmp"))
+
+
+def test_episodes_per_layout_changes_the_training_envs_only(monkeypatch):
+    """episodes_per_layout=1 draws a layout per training episode; the validation set is the
+    scenario's own (8 per layout), so validation SRs stay comparable across runs."""
+    from tiny_runs import tiny_config
+
+    from afst_rl.training.collect import _env_factory
+    from afst_rl.training.run import evaluate_validation
+
+    cfg = tiny_config(".", episodes_per_layout=1)
+    train_env = _env_factory(cfg, 0)()
+    assert train_env.base_env.scenario.episodes_per_layout == 1
+    a, b = (train_env.base_env.scenario.episode(0, i).grid_map for i in (0, 1))
+    assert not np.array_equal(a.occupancy, b.occupancy)  # two episodes, two layouts
+    default = _env_factory(tiny_config("."), 0)().base_env.scenario
+    assert default.episodes_per_layout == 8
+    seen = {}
+
+    def spy(env, policy, episodes):
+        seen["per_layout"] = env.base_env.scenario.episodes_per_layout
+        raise StopIteration
+
+    monkeypatch.setattr("afst_rl.training.run.run_episodes", spy)
+    with pytest.raises(StopIteration):
+        evaluate_validation(cfg, policy=None)
+    assert seen["per_layout"] == 8

@@ -28,8 +28,17 @@ def _env_factory(cfg: TrainConfig, worker: int):
         seed=cfg.seed * 1000 + worker,
         mode=cfg.mode,
         action=cfg.action,
-        scenario_kwargs=scenario_kwargs(cfg),
+        scenario_kwargs=training_scenario_kwargs(cfg),
     )
+
+
+def training_scenario_kwargs(cfg: TrainConfig) -> dict:
+    """The scenario arguments of the training envs: :func:`scenario_kwargs`, and for the drawn
+    scenarios (all but from_map) ``episodes_per_layout`` when it is not the default 8."""
+    kwargs = scenario_kwargs(cfg)
+    if cfg.scenario != "from_map" and cfg.episodes_per_layout != 8:
+        kwargs["episodes_per_layout"] = cfg.episodes_per_layout
+    return kwargs
 
 
 def make_collector(cfg: TrainConfig, actor, total_frames: int):

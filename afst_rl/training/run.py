@@ -48,6 +48,9 @@ class TrainConfig:
     map: str | None = None  # scenario=from_map: ROS map YAML or gray image to train on
     map_resolution: float = 0.05  # [m/px] of a gray-image map (a YAML states its own)
     tasks: str | None = None  # scenario=from_map: CSV of start/goal rows (None: random pairs)
+    # training envs of the drawn scenarios: consecutive episodes sharing one obstacle layout
+    # (validation and evaluation keep the scenario's own 8, so their episodes stay fixed)
+    episodes_per_layout: int = 8
     mode: str = "mode1"
     num_envs: int = 128  # robots per worker
     workers: int = 1  # collector processes (1 = in-process)
@@ -166,6 +169,7 @@ SETTING_RULES: dict[str, tuple] = {
     "threads": _integer(0),
     "progress": _BOOL,
     "map_resolution": _number(0),
+    "episodes_per_layout": _integer(1),
     "action.tau_tp": _number(0),
     "action.fixed_duration": _number(0),
     "action.min_duration": _number(0, open_low=False),
