@@ -141,6 +141,20 @@ def clip_by_hand(v, w, d, max_duration=4.0):
     return min(max(v, 0.0), V_M), min(max(w, -W_M), W_M), min(max(d, 0.0), max_duration)
 
 
+def record_commands(env) -> list[torch.Tensor]:
+    """The (v, omega, d) [N, 3] commands the base env executes, one per step (Mode1: its
+    clipped action), recorded by wrapping its clip_action."""
+    base, commands = env.base_env, []
+    clip = base.clip_action
+
+    def recording(action):
+        commands.append(clip(action))
+        return commands[-1]
+
+    base.clip_action = recording
+    return commands
+
+
 def test_tp_env_specs_and_base_command():
     env = tp_env(4)
     assert env.action_spec.shape == (4, 2)
@@ -149,9 +163,10 @@ def test_tp_env_specs_and_base_command():
     # the last row has d = 12 * 0.4 s > max_duration: the base env clips it to 4 s
     raw = torch.tensor([[0.1, 0.5], [0.8, -0.1], [-1.0, 2.0], [0.3, -10.8]])
     td[keys.ACTION] = raw.clone()
+    commands = record_commands(env)
     out = env.step(td)
     assert torch.equal(out[keys.ACTION], raw)  # the data keeps the raw 2-D action
-    cmd = env.base_env.last_command
+    cmd = commands[-1]
     assert cmd.shape == (4, 3)
     for (vr, wr), row in zip(raw.tolist(), cmd.tolist(), strict=True):
         expected = clip_by_hand(*to_base_by_hand(vr, wr))
@@ -169,12 +184,14 @@ def test_tp_env_rollout_keeps_raw_action():
         sent.append(a.clone())
         return td.set(keys.ACTION, a)
 
+    commands = record_commands(env)
     data = env.rollout(5, policy, break_when_any_done=False)
     assert data.batch_size == (3, 5)
     assert data[keys.ACTION].shape == (3, 5, 2)
     assert torch.equal(data[keys.ACTION], torch.stack(sent, dim=1))
     # the last executed command is the transform of the last raw action (clipped)
-    for (vr, wr), row in zip(sent[-1].tolist(), env.base_env.last_command.tolist(), strict=True):
+    assert len(commands) == 5
+    for (vr, wr), row in zip(sent[-1].tolist(), commands[-1].tolist(), strict=True):
         assert row == pytest.approx(clip_by_hand(*to_base_by_hand(vr, wr)), rel=1e-5, abs=1e-6)
 
 
@@ -231,8 +248,9 @@ def test_fixed_duration():
     env = tp_env(4, transform=FixedDuration(duration=0.4))
     td = env.reset()
     td[keys.ACTION] = raw
+    commands = record_commands(env)
     env.step(td)
-    assert env.base_env.last_command[:, 2].tolist() == pytest.approx([0.4] * 4)
+    assert commands[-1][:, 2].tolist() == pytest.approx([0.4] * 4)
 
 
 def test_direct3d_ranges():

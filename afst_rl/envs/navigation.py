@@ -260,7 +260,6 @@ class NavigationEnv(EnvBase):
         self.goal_local = torch.zeros(n, 2)
         self.trail_world = torch.zeros(n, 2, 2)  # [N, crumb, xy]: newest breadcrumb first [m]
         self.goal_history = torch.zeros(n, self.GOAL_FRAMES, 3)  # [N, frame, (x, y, yaw)]
-        self.last_command = torch.zeros(n, 3)
         self.last_segments = torch.zeros(n, 1, 6)
 
     def _set_seed(self, seed: int | None) -> None:
@@ -503,7 +502,6 @@ class NavigationEnv(EnvBase):
         v, w, d = action.unbind(-1)
         if self.mode == "mode2":
             d = d.clamp(max=self.control_interval)
-        self.last_command = torch.stack([v, w, d], dim=-1)  # executed command, [N, 3], for figures
         before = torch.linalg.vector_norm(self.goal_world - self.pose[:, :2], dim=-1)
         res = sweep_arc(
             self.field,
