@@ -148,9 +148,9 @@ def _policy(checkpoint: str | None):
 
     if not checkpoint:
         return greedy_policy
-    from afst_rl.evaluation.policies import load_policy
+    from afst_rl.evaluation.policies import load_learned
 
-    return load_policy(checkpoint)
+    return load_learned(checkpoint).base_actions()
 
 
 def _record_and_draw(env, policy, out) -> tuple[Path, str]:

@@ -44,9 +44,9 @@ def torch_actions(net, recording):
 
 def test_decision_net_is_the_evaluated_policy(net, recording):
     """The same (v, omega, d) as afst-eval's deterministic policy through its transform."""
-    from afst_rl.evaluation.policies import load_policy
+    from afst_rl.evaluation.policies import load_learned
 
-    policy = load_policy(AFST)
+    policy = load_learned(AFST).base_actions()
     obs = TensorDict(
         {
             keys.LOCAL_MAP: torch.from_numpy(recording.local_map[:64]),

@@ -23,12 +23,27 @@ METHODS = LEARNED + ("dwa",)
 
 @dataclass
 class LoadedPolicy:
-    """A policy with what the env needs to run it."""
+    """A policy with what the env needs to run it: the one thing every way of running a
+    checkpoint starts from (:func:`load_learned`; DWA through :func:`make_policy`)."""
 
     policy: object
     action: ActionConfig | None
     name: str
     config: dict
+
+    def base_actions(self):
+        """A callable mapping an observation TensorDict to base actions (v, omega, d) [N, 3]
+        with the deterministic policy mean (for figures and demos on a plain NavigationEnv)."""
+        if self.action is None:
+            raise ValueError(f"'{self.name}' emits base actions itself; run its policy directly")
+        transform = self.action.transform()
+
+        def act(td: TensorDictBase) -> torch.Tensor:
+            with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+                raw = self.policy(td.clone(False))["action"]
+            return transform.to_base(raw)
+
+        return act
 
 
 def load_learned(
@@ -50,20 +65,6 @@ def load_learned(
     load_state(actor, ckpt["policy"], "policy", path)
     actor.eval()
     return LoadedPolicy(actor, cfg.action, method, ckpt["config"])
-
-
-def load_policy(path: str | Path):
-    """Checkpoint -> callable mapping an observation TensorDict to base actions (v, omega, d) [N, 3]
-    with the deterministic policy mean (for figures and demos on a plain NavigationEnv)."""
-    loaded = load_learned(path)
-    transform = loaded.action.transform()
-
-    def policy(td: TensorDictBase) -> torch.Tensor:
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            raw = loaded.policy(td.clone(False))["action"]
-        return transform.to_base(raw)
-
-    return policy
 
 
 def make_policy(
