@@ -186,11 +186,25 @@ DEFAULTS = {
 def parse_overrides(argv: list[str]) -> dict:
     """``key=value`` arguments over :data:`DEFAULTS`; a ValueError that names the key (and the
     valid keys) for anything else."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    parser = OverridesParser.create()
     args = dict(DEFAULTS)
     for item in argv:
-        key, sep, value = item.partition("=")
-        if not sep or key not in DEFAULTS:
+        try:  # read as Hydra reads afst-train's and afst-eval's overrides (quotes and all)
+            override = parser.parse_override(item)
+            key, value = override.key_or_group, override.value()
+        except HydraException:
+            key, value = None, None
+        if key not in DEFAULTS or "=" not in item:
             raise ValueError(f"expected key=value with key in {sorted(DEFAULTS)}, got {item!r}")
+        if value is None:  # key=null
+            if key != "out":
+                raise ValueError(f"{key} needs a value, got null")
+            args[key] = None
+            continue
+        value = str(value)
         try:
             if key in ("verify", "threads", "runs"):
                 args[key] = int(value)
