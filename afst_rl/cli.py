@@ -18,7 +18,7 @@ def one_line_errors(entry):
 
     @functools.wraps(entry)
     def run(*args, **kwargs):
-        from afst_rl.training.checkpoint import CheckpointError
+        from afst_rl.checkpoint import CheckpointError
 
         try:
             return entry(*args, **kwargs)

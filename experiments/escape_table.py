@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from afst_rl.checkpoint import load_checkpoint
 from afst_rl.episodes import run_episodes
 from afst_rl.evaluation.durations import split_durations
 from afst_rl.evaluation.policies import load_learned
-from afst_rl.training.checkpoint import load_checkpoint
 from afst_rl.training.factory import make_env
 from afst_rl.world import PAPER_SCENARIOS, make_scenario
 

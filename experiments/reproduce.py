@@ -34,6 +34,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from afst_rl.checkpoint import load_checkpoint
 from afst_rl.evaluation.cli import compose_eval, evaluate_method
 from afst_rl.evaluation.curves import seed_mean_curve
 from afst_rl.evaluation.tables import (
@@ -45,7 +46,6 @@ from afst_rl.evaluation.tables import (
     write_csv,
 )
 from afst_rl.figures import pyplot, save_figure
-from afst_rl.training.checkpoint import load_checkpoint
 from afst_rl.training.run import flat_settings, stop_reason
 from afst_rl.training.train import config_from_dict
 from afst_rl.world import PAPER_SCENARIOS

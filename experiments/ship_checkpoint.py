@@ -16,10 +16,10 @@ import argparse
 import json
 from pathlib import Path
 
+from afst_rl.checkpoint import load_checkpoint, save_checkpoint
 from afst_rl.evaluation.cli import compose_eval, evaluate_method
 from afst_rl.evaluation.curves import training_log
 from afst_rl.evaluation.tables import markdown_table, write_csv
-from afst_rl.training.checkpoint import load_checkpoint, save_checkpoint
 from afst_rl.world import PAPER_SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,6 +10,7 @@ import torch
 from tensordict import TensorDict
 
 from afst_rl import keys
+from afst_rl.checkpoint import CheckpointError
 from afst_rl.deploy import load_decision_net
 from afst_rl.deploy.export import (
     decision_errors,
@@ -20,7 +21,6 @@ from afst_rl.deploy.export import (
     parse_overrides,
 )
 from afst_rl.deploy.record import record_decisions
-from afst_rl.training.checkpoint import CheckpointError
 
 ROOT = Path(__file__).parents[1]
 AFST = ROOT / "checkpoints" / "afst.pt"

@@ -1,9 +1,11 @@
-"""Fault tests (issue 9): kill -9 at random points of short training runs, each resumed; a kill
-in the middle of a checkpoint save; evaluation results that do not depend on the run, the
+"""Fault tests (issue 9): kill -9 at chosen points of short training runs (collection, the PPO
+update, logging, a checkpoint save starting and one done), each resumed; a kill in the middle of
+a checkpoint save; evaluation results that do not depend on the run, the
 thread count or the batch size.
 
 The training runs are forked from the test process (no interpreter start-up), so the five
-killed runs and their resumes take a few seconds in all.
+killed runs and their resumes take a few seconds in all. Each kill is made by the child
+itself at its point (no sleeps, no timing): the same kill every run.
 """
 
 from __future__ import annotations
@@ -12,26 +14,18 @@ import csv
 import json
 import multiprocessing
 import os
-import random
 import signal
-import time
 
+import pytest
 import torch
 from tiny_runs import tiny_config
 
-from afst_rl.training.checkpoint import load_checkpoint
+from afst_rl.checkpoint import load_checkpoint
 from afst_rl.training.train import train
 
 FORK = multiprocessing.get_context("fork")
 EPOCH = 64  # decisions per epoch of the tiny runs
 EVERY = 2  # checkpoint interval [epochs]
-
-
-def _wait_for(path, seconds: float = 60.0) -> None:
-    deadline = time.monotonic() + seconds
-    while not path.exists():
-        assert time.monotonic() < deadline, f"{path} never appeared"
-        time.sleep(0.01)
 
 
 def _logged_steps(run, name: str = "frames") -> tuple[list[int], list[str]]:
@@ -55,48 +49,123 @@ def _train_quietly(cfg) -> None:
     train(cfg)
 
 
-def test_kill_9_at_random_points_then_resume(tmp_path):
-    rng = random.Random(9)
-    killed_in = []
-    for i in range(5):
-        run = tmp_path / f"run{i}"
-        cfg = tiny_config(run, total_frames=EPOCH * 400, checkpoint_every=EVERY)
-        child = FORK.Process(target=_train_quietly, args=(cfg,))
-        child.start()
-        _wait_for(run / "last.pt")
-        time.sleep(rng.uniform(0.0, 1.0))
-        os.kill(child.pid, signal.SIGKILL)
-        child.join()
-        assert child.exitcode == -signal.SIGKILL
+def _die() -> None:
+    os.kill(os.getpid(), signal.SIGKILL)
 
-        _assert_nothing_half_written(run)
-        saved = load_checkpoint(run / "last.pt")["counters"]
-        logged, _ = _logged_steps(run)
-        killed_in.append(saved["epoch"])
-        # at most one checkpoint interval was lost
-        assert saved["frames"] <= max(logged) <= saved["frames"] + EVERY * EPOCH
 
-        result = train(
-            tiny_config(
-                run,
-                total_frames=saved["frames"] + 2 * EPOCH,
-                checkpoint_every=EVERY,
-                resume=str(run / "last.pt"),
-            )
+def _killed_at(cfg, where: str, epoch: int) -> None:
+    """Train in this (forked) process and SIGKILL it at ``where`` of epoch ``epoch``:
+
+    - "collected": the epoch's batch is collected, nothing learnt from it yet;
+    - "learning": inside the PPO update (after EGAE, before the weights change);
+    - "logging": halfway through the epoch's scalars (some written, the others not);
+    - "saving": as its last.pt starts to be written (the run's previous one stays);
+    - "saved": once its last.pt is complete, as the next epoch's batch comes in.
+    """
+    from torchrl.record.loggers.csv import CSVLogger
+
+    from afst_rl.training import ppo
+
+    calls = {"batches": 0, "updates": 0, "scalars": 0}
+    real_stats, real_update, real_log, real_save = (
+        ppo.batch_stats,
+        ppo.update,
+        CSVLogger.log_scalar,
+        torch.save,
+    )
+
+    def batch_stats(data):
+        calls["batches"] += 1
+        if (where, calls["batches"]) in (("collected", epoch), ("saved", epoch + 1)):
+            _die()
+        return real_stats(data)
+
+    def update(*args, **kwargs):
+        calls["updates"] += 1
+        if where == "learning" and calls["updates"] == epoch:
+            _die()
+        return real_update(*args, **kwargs)
+
+    def log_scalar(self, name, value, step=None):
+        if where == "logging" and step == epoch * EPOCH:
+            calls["scalars"] += 1
+            if calls["scalars"] == 4:
+                _die()
+        return real_log(self, name, value, step=step)
+
+    def save(obj, f, *args, **kwargs):
+        if where == "saving" and obj.get("counters", {}).get("epoch") == epoch:
+            _die()
+        return real_save(obj, f, *args, **kwargs)
+
+    ppo.batch_stats, ppo.update, CSVLogger.log_scalar, torch.save = (
+        batch_stats,
+        update,
+        log_scalar,
+        save,
+    )
+    _train_quietly(cfg)
+
+
+# (where, epoch) of each kill, and the epoch of the last.pt it leaves (a checkpoint every
+# EVERY = 2 epochs): between checkpoints, at one, just before and just after one
+KILLS = [
+    ("collected", 3, 2),
+    ("learning", 4, 2),
+    ("logging", 5, 4),
+    ("saving", 6, 4),
+    ("saved", 6, 6),
+]
+
+
+@pytest.mark.parametrize("where, epoch, saved_epoch", KILLS)
+def test_kill_9_at_chosen_points_then_resume(tmp_path, where, epoch, saved_epoch):
+    run = tmp_path / "run"
+    cfg = tiny_config(run, total_frames=EPOCH * 12, checkpoint_every=EVERY)  # killed long before
+    child = FORK.Process(target=_killed_at, args=(cfg, where, epoch))
+    child.start()
+    child.join()
+    assert child.exitcode == -signal.SIGKILL
+
+    _assert_nothing_half_written(run)
+    saved = load_checkpoint(run / "last.pt")["counters"]
+    assert (saved["epoch"], saved["frames"]) == (saved_epoch, saved_epoch * EPOCH)
+    logged, _ = _logged_steps(run)
+    # the logs reach the last epoch that logged, at most one checkpoint interval past last.pt
+    assert saved["frames"] <= max(logged) <= saved["frames"] + EVERY * EPOCH
+    scalars = sorted((run / "logs" / "train" / "scalars").glob("*.csv"))
+    at_kill = [p.stem for p in scalars if epoch * EPOCH in _logged_steps(run, p.stem)[0]]
+    if where == "logging":  # some of the epoch's scalars are written, some are not
+        assert 0 < len(at_kill) < len(scalars), at_kill
+    elif where in ("saving", "saved"):  # the epoch logged everything before its save
+        assert max(logged) == epoch * EPOCH and len(at_kill) >= len(scalars) - 1
+    else:  # killed before the epoch logged anything
+        assert max(logged) == (epoch - 1) * EPOCH and not at_kill
+
+    result = train(
+        tiny_config(
+            run,
+            total_frames=saved["frames"] + 2 * EPOCH,
+            checkpoint_every=EVERY,
+            resume=str(run / "last.pt"),
         )
-        # the counters continue, the optimiser too (2 minibatches per epoch)
-        assert (result["epoch"], result["frames"]) == (saved["epoch"] + 2, saved["frames"] + 128)
-        final = load_checkpoint(run / "last.pt")
-        assert final["counters"]["epoch"] == saved["epoch"] + 2
-        assert {int(s["step"]) for s in final["policy_opt"]["state"].values()} == {
-            2 * (saved["epoch"] + 2)
-        }
-        # no temporary file left, the logs go on without a repeated step or a broken line
-        assert not list(run.glob("*.tmp"))
-        _assert_nothing_half_written(run)
-        steps, broken = _logged_steps(run)
-        assert not broken and steps == list(range(EPOCH, result["frames"] + 1, EPOCH))
-    assert len(set(killed_in)) > 1, killed_in  # the kills did land at different points
+    )
+    # the counters continue, the optimiser too (2 minibatches per epoch)
+    assert (result["epoch"], result["frames"]) == (saved["epoch"] + 2, saved["frames"] + 128)
+    final = load_checkpoint(run / "last.pt")
+    assert final["counters"]["epoch"] == saved["epoch"] + 2
+    assert {int(s["step"]) for s in final["policy_opt"]["state"].values()} == {
+        2 * (saved["epoch"] + 2)
+    }
+    # no temporary file left, the logs go on without a repeated step or a broken line
+    assert not list(run.glob("*.tmp"))
+    _assert_nothing_half_written(run)
+    steps, broken = _logged_steps(run)
+    assert not broken and steps == list(range(EPOCH, result["frames"] + 1, EPOCH))
+    for path in (run / "logs" / "train" / "scalars").glob("*.csv"):  # every scalar, likewise
+        steps_of, broken = _logged_steps(run, path.stem)
+        assert not broken and steps_of == sorted(set(steps_of)), path.stem
+        assert set(steps_of) <= set(steps), path.stem
 
 
 def _dies_in_save(cfg) -> None:

@@ -65,30 +65,67 @@ def test_go_dwa_through_make_env_and_nan_action():
         env.step(td)
 
 
-def test_planning_time_counts_the_inner_dwa():
+class FakeTime:
+    """A stand-in for the ``time`` module whose perf_counter moves only when the test says."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def perf_counter(self) -> float:
+        return self.now
+
+    def __getattr__(self, name):
+        return getattr(time, name)
+
+
+POLICY_S = 1 / 8  # [s] the sub-goal policy's call on the batch (fake clock)
+DWA_S = 1 / 32  # [s] one batched call of the inner DWA (fake clock)
+
+
+def test_planning_time_counts_the_inner_dwa(monkeypatch):
     """GO-DWA plans twice: the sub-goal policy, then DWA inside the env's step. The evaluation's
-    planning time holds both. A DWA slowed by a known sleep bounds it from below: every
-    decision makes at least one DWA call, whose time is shared by the 2 robots."""
+    planning time holds both. On a fake clock where the policy's batched call costs POLICY_S
+    and each batched DWA call DWA_S, an episode's planning time is exactly its share (1 of the
+    2 robots) of the calls made during its decisions, counted here step by step."""
+    from afst_rl import episodes
+    from afst_rl.baselines import go_dwa
     from afst_rl.episodes import run_episodes
 
+    clock = FakeTime()
+    monkeypatch.setattr(episodes, "time", clock)
+    monkeypatch.setattr(go_dwa, "time", clock)
     env = make_go_dwa_env("sparse", num_envs=2, seed=3, steps=2, dwa=FAST_DWA, max_decisions=3)
     env.set_seed(3)
-    inner, calls, pause = env.dwa, [], 0.02
+    inner, calls = env.dwa, {"dwa": 0}
 
-    def slow_dwa(td):
-        calls.append(1)
-        time.sleep(pause)
+    def timed_dwa(td):
+        calls["dwa"] += 1
+        clock.now += DWA_S
         return inner(td)
 
-    env.dwa = slow_dwa
+    env.dwa = timed_dwa
 
     def policy(td):
+        clock.now += POLICY_S
         return td.set(keys.ACTION, torch.zeros(2, 2))  # the sub-goal 1.25 m straight ahead
 
+    steps = []  # per env step: the episode of each robot, and the DWA calls the step made
+    real_step = env.step
+
+    def step(td):
+        episode = td[keys.EPISODE].reshape(2).tolist()
+        before = calls["dwa"]
+        out = real_step(td)
+        steps.append((episode, calls["dwa"] - before))
+        return out
+
+    env.step = step
     summary = run_episodes(env, policy, episodes=4)
-    assert calls, "the inner DWA never ran"
+    assert [r.index for r in summary.records] == [0, 1, 2, 3]
+    assert all(made >= 1 for _, made in steps)  # every decision calls the DWA at least once
+    assert any(made == 2 for _, made in steps)  # and some twice (steps=2 inner steps)
     for r in summary.records:
-        assert r.planning_time >= r.decisions * pause / 2, (r.planning_time, r.decisions)
-    # and no more than the calls made: (calls x (sleep + DWA)) / 2 robots in all, with room for
-    # DWA's own compute, which the sleep does not bound
-    assert sum(r.planning_time for r in summary.records) <= len(calls) * (pause + 0.5) / 2
+        mine = [made for episode, made in steps for e in episode if e == r.index]
+        assert len(mine) == r.decisions  # one env step per decision of the episode
+        expected = sum((POLICY_S + made * DWA_S) / 2 for made in mine)
+        assert r.planning_time == pytest.approx(expected, rel=1e-12), r

@@ -150,4 +150,4 @@ def test_the_deploy_path_imports_no_trainer_collector_or_evaluation():
         .stdout.strip()
         .splitlines()[-1]
     )
-    assert out == "['afst_rl.training.checkpoint']", out  # checkpoint.py: see issue 27's note
+    assert out == "[]", out

@@ -10,11 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from afst_rl import keys
 from afst_rl.deploy import LaserScan, Planner, load_decision_net
 from afst_rl.deploy.record import record_decisions
 from afst_rl.envs import NavigationEnv
+from afst_rl.evaluation.policies import load_learned
 from afst_rl.sim import beam_angles, cast_rays
 from afst_rl.sim.local_map import FREE, HIT, UNKNOWN
 
@@ -172,14 +174,28 @@ def test_bad_goal(planner):
         planner.plan(scan, [np.nan, 0.0])
 
 
-def test_loads_the_same_decision_as_export(planner, recording):
-    net = load_decision_net(AFST)
-    with torch.no_grad():
-        a = net(torch.from_numpy(recording.local_map[:4]), torch.from_numpy(recording.goal[:4]))
-        b = planner.net(
-            torch.from_numpy(recording.local_map[:4]), torch.from_numpy(recording.goal[:4])
-        )
-    torch.testing.assert_close(a, b, rtol=0, atol=0)
+def test_planner_decides_as_the_policy_on_the_simulators_observation(planner):
+    """The Planner, fed the simulator's own laser scans as ROS messages, decides what the
+    checkpoint's policy decides on the simulator's own observation: load_learned's Gaussian
+    actor (its mean, the deterministic action) on the env's TensorDict, then the TP-space
+    transform to (v, omega, d); at every decision of a dense episode stream, resets included."""
+    loaded = load_learned(AFST)
+    transform = loaded.action.transform()
+    env = NavigationEnv("dense", num_envs=1, seed=5)
+    td = env.reset()
+    hits = ends = 0
+    for _ in range(150):
+        ranges = cast_rays(env.field, env.pose, env.angles, env.laser_range)[0].numpy()
+        hits += int((ranges < L).any())
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            raw = loaded.policy(td.clone(False))[keys.ACTION]
+        command = transform.to_base(raw)  # [1, 3] (v, omega, d)
+        planned = planner.plan(ros_scan(ranges), td[keys.GOAL][0].numpy())
+        np.testing.assert_allclose(np.float32(planned), command[0].numpy(), rtol=1e-6, atol=1e-6)
+        td[keys.ACTION] = command
+        out, td = env.step_and_maybe_reset(td)
+        ends += int(out[keys.NEXT, keys.DONE].any())
+    assert hits > 0 and ends > 0  # obstacles in view, and episodes that ended and restarted
 
 
 def test_planner_on_the_exported_onnx_graph(planner, recording, tmp_path):

@@ -159,7 +159,7 @@ def test_autocast_covers_the_networks_only(recorded):
 
 
 def test_egae_and_optimiser_state_stay_fp32_in_a_bf16_run(tmp_path):
-    from afst_rl.training.checkpoint import load_checkpoint
+    from afst_rl.checkpoint import load_checkpoint
     from afst_rl.training.ppo import train_ppo
 
     rows: list[dict] = []
@@ -279,8 +279,8 @@ def test_sddqn_trains_in_bf16(tmp_path):
 def test_network_presets_build_run_and_are_checked_from_a_checkpoint(
     tmp_path, preset, cnn_features
 ):
+    from afst_rl.checkpoint import CheckpointError
     from afst_rl.training.bench import bench_config
-    from afst_rl.training.checkpoint import CheckpointError
     from afst_rl.training.ppo import train_ppo
 
     cfg = bench_config([f"network={preset}"])

@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 from tiny_runs import TINY_ARGS, tiny_config
 
+from afst_rl.checkpoint import load_checkpoint
 from afst_rl.episodes import EvalSummary
 from afst_rl.evaluation.curves import seed_mean_curve, training_log
 from afst_rl.evaluation.tables import COLUMNS, markdown_table, mean_over_seeds, write_csv
-from afst_rl.training import ppo
-from afst_rl.training.checkpoint import load_checkpoint
+from afst_rl.training import loop
 from afst_rl.training.cli import CONF_DIR, config_from_hydra
 from afst_rl.training.dqn import DQNConfig
 from afst_rl.training.ppo import PPOConfig
@@ -122,7 +122,7 @@ def test_sddqn_job_of_the_experiment_resumes(tmp_path, cli):
 
 def test_sweep_jobs_get_their_own_folders_and_a_killed_sweep_resumes(tmp_path, cli, monkeypatch):
     sweep = ["-m", "+experiment=reproduce", "seed=0,1", *TINY_ARGS, "total_frames=192"]
-    real = ppo.end_epoch
+    real = loop.end_epoch  # the epoch skeleton every trainer runs (training/loop.py)
 
     def killed_in_seed_1(cfg, policy, counters, *rest):
         stop = real(cfg, policy, counters, *rest)
@@ -131,7 +131,7 @@ def test_sweep_jobs_get_their_own_folders_and_a_killed_sweep_resumes(tmp_path, c
         return stop
 
     with monkeypatch.context() as m:
-        m.setattr(ppo, "end_epoch", killed_in_seed_1)
+        m.setattr(loop, "end_epoch", killed_in_seed_1)
         with pytest.raises(KeyboardInterrupt):
             cli(*sweep)
     root = tmp_path / "multirun" / "reproduce"
@@ -530,21 +530,90 @@ def test_a_claim_about_every_run_fails_on_the_present_runs_alone(reproduce):
     assert c3["ours"].endswith("(-ELU, -EGAE missing, which cannot undo the fail)")
 
 
+# The shipped jobs behind each row of the three tables, written out here (not taken from
+# experiments/reproduce.py's sweep_jobs); "dwa" is the DWA evaluation shipped beside the tables.
+SEEDS = {
+    "AFST": ["seed=0", "seed=1", "seed=2"],
+    **{
+        label: [f"ablation={a},seed=0", f"ablation={a},seed=1"]
+        for a, label in (("elu", "-ELU"), ("tp", "-2D-to-3D"), ("egae", "-EGAE"), ("smdp", "-SMDP"))
+    },
+}
+SHIPPED_TABLES = {
+    "table2.csv": {
+        "DWA": ["dwa"],
+        "CAMDRL": ["method=camdrl,seed=0", "method=camdrl,seed=1"],
+        "GO-DWA": ["method=go_dwa,patience=10"],
+        "SDDQN": ["method=sddqn,seed=0", "method=sddqn,seed=1"],
+        "AFST": SEEDS["AFST"],
+    },
+    "table3.csv": {k: SEEDS[k] for k in ("-ELU", "-2D-to-3D", "-EGAE", "-SMDP", "AFST")},
+    "tau_sweep.csv": {
+        "τ_TP=0.1 s": ["action.tau_tp=0.1"],
+        "τ_TP=0.2 s": ["action.tau_tp=0.2"],
+        "τ_TP=0.4 s": ["seed=0"],
+        "τ_TP=0.8 s": ["action.tau_tp=0.8"],
+    },
+}
+METRIC_COLUMNS = COLUMNS[2:]  # the result files' numeric columns (after method, scenario)
+
+
+def _hand_mean(evaluations: list[list[dict]]) -> dict[str, dict[str, float]]:
+    """{scenario: {metric: mean}} of per-seed CSV rows, by hand: the mean over the seeds that
+    have a value ("nan": no success, so no reach time), nan when none has; the seed count; and
+    the success rate's min and max over seeds."""
+    out: dict[str, dict[str, float]] = {}
+    for scenario in [r["scenario"] for r in evaluations[0]]:
+        rows = [next(r for r in seed if r["scenario"] == scenario) for seed in evaluations]
+        cell = {"seeds": float(len(rows))}
+        for key in METRIC_COLUMNS:
+            values = [float(r[key]) for r in rows if r[key] != "nan"]
+            cell[key] = sum(values) / len(values) if values else math.nan
+        rates = [float(r["success_rate"]) for r in rows]
+        cell["success_rate_min"], cell["success_rate_max"] = min(rates), max(rates)
+        out[scenario] = cell
+    return out
+
+
+def _csv_rows(path: Path) -> list[dict]:
+    import csv
+
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
 @pytest.mark.parametrize(
     "out, budget",
     [("", []), ("time_budget", ["--max-decisions", "2000", "--max-sim-time", "150"])],
 )
-def test_the_shipped_runs_rebuild_the_committed_tables(tmp_path, reproduce, out, budget):
+def test_the_shipped_runs_give_tables_of_their_means_over_seeds(tmp_path, reproduce, out, budget):
     """The README's "from shipped runs" commands: results/reproduce/runs (in the repository, not
-    ignored) gives results/reproduce's three tables again, value for value, and those of
-    results/reproduce/time_budget with its time-out."""
+    ignored) gives tables whose every cell is the mean over the seeds of its method, computed by
+    hand here from the jobs' own evaluations (eval.csv, or eval.d2000-t150.csv with the
+    time-out of results/reproduce/time_budget), with the success rate's min-max over seeds."""
     runs = SCRIPT.parents[1] / "results" / "reproduce" / "runs"
     shipped = runs.parent / out
     tag = reproduce.Budget(*([2000, 150.0] if budget else [])).tag
-    assert (runs / "seed=0" / f"eval{tag}.csv").is_file()
     dwa = f"dwa.eval{tag}.csv"
     (tmp_path / dwa).write_bytes((shipped / dwa).read_bytes())
     argv = ["--runs", str(runs), "--out", str(tmp_path), "--threads", "1", *budget]
     assert reproduce.main(argv) == 0
-    for table in ("table2.csv", "table3.csv", "tau_sweep.csv"):
-        assert (tmp_path / table).read_text() == (shipped / table).read_text(), table
+    for table, labels in SHIPPED_TABLES.items():
+        got = _csv_rows(tmp_path / table)
+        scenarios = ["sparse", "dense", "spiral", "zigzag", "hybrid"]
+        assert [(r["method"], r["scenario"]) for r in got] == [
+            (label, s) for label in labels for s in scenarios
+        ], table
+        for label, jobs in labels.items():
+            paths = [
+                tmp_path / dwa if job == "dwa" else runs / job / f"eval{tag}.csv" for job in jobs
+            ]
+            expected = _hand_mean([_csv_rows(p) for p in paths])
+            for r in (r for r in got if r["method"] == label):
+                want = expected[r["scenario"]]
+                for key, value in want.items():
+                    where = f"{table} {label} {r['scenario']} {key}"
+                    if math.isnan(value):
+                        assert math.isnan(float(r[key])), where
+                    else:
+                        assert float(r[key]) == pytest.approx(value, rel=1e-12), where

@@ -12,7 +12,7 @@ import pytest
 from tiny_runs import TINY_ARGS, config_with, tiny_config
 from torchrl.record.loggers import CSVLogger, TensorboardLogger
 
-from afst_rl.training.checkpoint import CheckpointError, load_checkpoint
+from afst_rl.checkpoint import CheckpointError, load_checkpoint
 from afst_rl.training.dqn import DQNConfig
 from afst_rl.training.factory import ActionConfig
 from afst_rl.training.ppo import PPOConfig
@@ -136,7 +136,7 @@ def test_every_setting_a_resume_accepts_reaches_the_resumed_config(tmp_path, alg
     if algorithm == "dqn":
         base = {**base, "method": "sddqn", "algorithm": "dqn", "action": {"kind": "discrete"}}
     saved = cls.from_dict(base)
-    from afst_rl.training.checkpoint import save_checkpoint
+    from afst_rl.checkpoint import save_checkpoint
     from afst_rl.training.run import new_counters, run_record
 
     run.mkdir()
@@ -534,7 +534,7 @@ def test_config_json_is_written_atomically(tmp_path, monkeypatch):
     file whole and no temporary file."""
     import os
 
-    from afst_rl.training import checkpoint
+    from afst_rl import checkpoint
 
     path = tmp_path / "config.json"
     path.write_text('{"seed": 1}')

@@ -81,10 +81,10 @@ def test_trail_policy_trains_evaluates_and_is_refused_by_export(tmp_path):
     exporter, which has no trail, refuses it with the reason."""
     from tiny_runs import TINY_NET, tiny_config
 
+    from afst_rl.checkpoint import CheckpointError
     from afst_rl.deploy.policy import load_decision_net
     from afst_rl.episodes import run_episodes
     from afst_rl.evaluation.policies import load_learned
-    from afst_rl.training.checkpoint import CheckpointError
     from afst_rl.training.factory import make_env
     from afst_rl.training.train import train
 

@@ -13,8 +13,8 @@ import pytest
 import torch
 from tiny_runs import TINY_ARGS
 
+from afst_rl.checkpoint import load_checkpoint
 from afst_rl.envs import GYM_ID
-from afst_rl.training.checkpoint import load_checkpoint
 from afst_rl.world import GridMap, make_scenario
 
 TINY = [*TINY_ARGS, "total_frames=64"]
@@ -108,7 +108,7 @@ def test_gymnasium_env_and_make_vec_on_a_map(own_map):
 
 
 def test_disk_full_during_a_save_keeps_the_previous_checkpoint(tmp_path, cli, monkeypatch):
-    from afst_rl.training import checkpoint
+    from afst_rl import checkpoint
 
     run = tmp_path / "r"
     rc, _, err = cli(*TINY, f"hydra.run.dir={run}")

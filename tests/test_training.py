@@ -8,6 +8,7 @@ import csv
 import json
 import math
 import sys
+from pathlib import Path
 
 import hydra
 import pytest
@@ -16,7 +17,14 @@ from tensordict import TensorDict
 from tiny_runs import tiny_config
 from torchrl.objectives.value import GAE
 
+from afst_rl import checkpoint as ckpt_mod
 from afst_rl import keys
+from afst_rl.checkpoint import (
+    CheckpointError,
+    load_checkpoint,
+    load_state,
+    save_checkpoint,
+)
 from afst_rl.episodes import EpisodeRecord, EvalSummary, run_episodes
 from afst_rl.evaluation.cli import compose_eval
 from afst_rl.evaluation.cli import main as eval_main
@@ -25,14 +33,7 @@ from afst_rl.evaluation.tables import COLUMNS, markdown_table, write_csv
 from afst_rl.modules import NetworkSpec
 from afst_rl.modules.networks import observation_keys
 from afst_rl.objectives import EGAE, SMDPTD0, make_estimator
-from afst_rl.training import checkpoint as ckpt_mod
-from afst_rl.training import ppo
-from afst_rl.training.checkpoint import (
-    CheckpointError,
-    load_checkpoint,
-    load_state,
-    save_checkpoint,
-)
+from afst_rl.training import loop, ppo
 from afst_rl.training.cli import CONF_DIR, config_from_hydra
 from afst_rl.training.cli import main as train_main
 from afst_rl.training.collect import make_collector
@@ -234,8 +235,28 @@ def test_cli_tiny_training_run(tmp_path, monkeypatch):
     assert ckpt["version"] == ckpt_mod.CHECKPOINT_VERSION
     # evaluated every epoch: best.pt holds the validation summary
     best = load_checkpoint(tmp_path / "best.pt")
-    assert best["validation"]["episodes"] == 4
-    assert 0.0 <= best["validation"]["success_rate"] <= 1.0
+    val = best["validation"]
+    assert val["episodes"] == 4
+    # ... of best.pt's own weights on the validation episodes (0..3 of seed eval_seed): the
+    # episodes run again here give the same outcomes, and every episode has exactly one
+    cfg = TrainConfig.from_dict(saved_cfg)
+    env = make_env(
+        cfg.scenario, num_envs=4, seed=cfg.eval_seed, action=cfg.action, track_return=False
+    )
+    again = run_episodes(env, load_learned(tmp_path / "best.pt").policy, 4).records
+    assert [r.index for r in again] == [0, 1, 2, 3]
+    outcomes = [(r.arrived, r.collided, r.timeout) for r in again]
+    assert all(sum(o) == 1 for o in outcomes), outcomes
+    arrived, collided, timed_out = (sum(o[i] for o in outcomes) for i in range(3))
+    assert (val["success_rate"], val["collision_rate"], val["timeout_rate"]) == (
+        arrived / 4,
+        collided / 4,
+        timed_out / 4,
+    )
+    assert best["counters"]["best_success"] == val["success_rate"]
+    logged = (tmp_path / "logs" / "train" / "scalars" / "val_success_rate.csv").read_text()
+    at = {int(s): float(v) for s, v in (line.split(",") for line in logged.split())}
+    assert at[best["counters"]["frames"]] == val["success_rate"]
     # the CSV logger wrote one row per epoch
     rows = (tmp_path / "logs" / "train" / "scalars" / "frames.csv").read_text().split()
     assert [float(r.split(",")[-1]) for r in rows] == [64.0, 128.0]
@@ -264,7 +285,7 @@ def _interrupt_after(monkeypatch, epochs: int) -> None:
 def _snapshot_start(monkeypatch) -> dict:
     """Record the actor and value weights at the moment the collector is built (after resume)."""
     seen: dict = {}
-    real_build, real_collector = ppo.build_networks, ppo.make_collector
+    real_build, real_collector = ppo.build_networks, loop.make_collector
 
     def build_networks(cfg):
         actor, seen["value_net"] = real_build(cfg)
@@ -277,7 +298,7 @@ def _snapshot_start(monkeypatch) -> dict:
         return real_collector(cfg, actor, total_frames)
 
     monkeypatch.setattr(ppo, "build_networks", build_networks)
-    monkeypatch.setattr(ppo, "make_collector", make_collector)
+    monkeypatch.setattr(loop, "make_collector", make_collector)
     return seen
 
 
@@ -288,8 +309,17 @@ def _assert_same_state(a: dict, b: dict) -> None:
 
 
 def test_multisync_collector_trains_across_worker_processes(tmp_path, monkeypatch):
-    """DPPO: two worker processes each hold a batched env; their data stacks on the batch dim."""
+    """DPPO: two worker processes each hold a batched env; their data stacks on the batch dim.
+    The learner's [W * N, T] batch (what EGAE runs along time) has one robot per row, its
+    consecutive decisions in order: the step counters and observations follow each other."""
     monkeypatch.setattr(sys, "argv", ["afst-train"])
+    seen, real_estimate = [], ppo.estimate_advantage
+
+    def estimate_advantage(data, *args, **kwargs):
+        seen.append(data.select(keys.EPISODE, keys.DECISIONS, keys.GOAL, keys.NEXT).clone())
+        return real_estimate(data, *args, **kwargs)
+
+    monkeypatch.setattr(ppo, "estimate_advantage", estimate_advantage)
     rc = train_main(
         [
             "collector=multisync",
@@ -310,6 +340,61 @@ def test_multisync_collector_trains_across_worker_processes(tmp_path, monkeypatc
     ckpt = torch.load(tmp_path / "last.pt", map_location="cpu", weights_only=True)
     assert ckpt["counters"]["frames"] == 128
     assert ckpt["config"]["workers"] == 2 and ckpt["config"]["collector"] == "multisync"
+    assert len(seen) == 2  # one batch per epoch
+    for data in seen:
+        assert data.batch_size == (2 * 4, 64 // (2 * 4))  # [W * N, T]
+        _assert_rows_are_trajectories(data)
+    # the two workers' robots run their own episode streams (seeds 0 and 1): the rows of
+    # worker 0 (0-3) and worker 1 (4-7) start different tasks
+    first = seen[0][:, 0]
+    assert not torch.equal(first[:4][keys.GOAL], first[4:][keys.GOAL])
+
+
+def _assert_rows_are_trajectories(data) -> None:
+    """Each row r of the [R, T] ``data`` is one robot's decisions t = 0..T-1 in order: the
+    decision counter after step t is the one before it plus 1, and the observation and counters
+    before step t + 1 are those after step t, except after a step that ended an episode (the
+    reset starts the next one at decision 0)."""
+    done = data[keys.NEXT, keys.DONE].squeeze(-1)
+    before = data[keys.DECISIONS].squeeze(-1)
+    after = data[keys.NEXT, keys.DECISIONS].squeeze(-1)
+    rows, steps = done.shape
+    assert torch.equal(after, before + 1)
+    for r in range(rows):
+        for t in range(steps - 1):
+            if done[r, t]:
+                assert before[r, t + 1] == 0, (r, t)
+                assert data[keys.EPISODE][r, t + 1] != data[keys.EPISODE][r, t], (r, t)
+            else:
+                assert before[r, t + 1] == after[r, t], (r, t)
+                assert data[keys.EPISODE][r, t + 1] == data[keys.EPISODE][r, t], (r, t)
+                torch.testing.assert_close(
+                    data[keys.GOAL][r, t + 1], data[keys.NEXT, keys.GOAL][r, t], rtol=0, atol=0
+                )
+
+
+def test_row_check_catches_a_batch_stacked_the_wrong_way():
+    """_assert_rows_are_trajectories rejects a [W * N, T] batch whose rows mix robots or
+    steps: the same robots' data laid out time-major (reshaped without permuting)."""
+    n, t = 4, 6
+    decisions = torch.arange(t).repeat(n, 1)  # robot r at step s: s decisions before
+    goal = torch.stack([torch.arange(n).unsqueeze(-1) * 1000.0 + torch.arange(t + 1)] * 2, -1)
+    good = TensorDict(
+        {
+            keys.EPISODE: torch.arange(n).repeat_interleave(t).reshape(n, t, 1),
+            keys.DECISIONS: decisions.unsqueeze(-1),
+            keys.GOAL: goal[:, :-1],
+            keys.NEXT: {
+                keys.DONE: torch.zeros(n, t, 1, dtype=torch.bool),
+                keys.DECISIONS: (decisions + 1).unsqueeze(-1),
+                keys.GOAL: goal[:, 1:],
+            },
+        },
+        batch_size=[n, t],
+    )
+    _assert_rows_are_trajectories(good)
+    with pytest.raises(AssertionError):
+        _assert_rows_are_trajectories(good.transpose(0, 1).contiguous().reshape(n, t))
 
 
 def test_killed_run_resumes_with_counters(tmp_path, monkeypatch):
@@ -441,39 +526,65 @@ def test_missing_or_foreign_checkpoint(tmp_path):
 
 
 # ------------------------------------------------------------------------------ eval CLI
+SHIPPED_AFST = Path(__file__).parents[1] / "checkpoints" / "afst.pt"
+# Test episodes 0-7 of seed 100003 where the shipped AFST policy succeeds in some and fails in
+# others (sparse: 4 arrivals, a collision, 3 timeouts; dense: 6 arrivals, 2 collisions), so a
+# success rate of 0 or 1 cannot pass for the right one.
+EVAL_SEED, EVAL_EPISODES = 100003, 8
+
+
 def test_eval_cli_learned_method(tmp_path, monkeypatch, capsys):
-    cfg = tiny_config(tmp_path / "run")
-    path = _write_checkpoint(tmp_path / "afst.pt", cfg)
     out = tmp_path / "eval"
     monkeypatch.setattr(sys, "argv", ["afst-eval"])
-    argv = ["method=afst", f"checkpoint={path}", "scenarios=[sparse,zigzag]", "episodes=2"]
-    rc = eval_main([*argv, "num_envs=2", "figures=1", f"output_dir={out}"])
+    argv = ["method=afst", f"checkpoint={SHIPPED_AFST}", "scenarios=[sparse,dense]"]
+    argv += [f"episodes={EVAL_EPISODES}", f"seed={EVAL_SEED}", "threads=1"]
+    threads = torch.get_num_threads()
+    try:
+        rc = eval_main([*argv, "num_envs=2", "figures=1", f"output_dir={out}"])
+    finally:
+        torch.set_num_threads(threads)
     assert rc == 0
     with (out / "results.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert [(r["method"], r["scenario"], r["episodes"]) for r in rows] == [
-        ("afst", "sparse", "2"),
-        ("afst", "zigzag", "2"),
+        ("afst", "sparse", str(EVAL_EPISODES)),
+        ("afst", "dense", str(EVAL_EPISODES)),
     ]
     md = (out / "results.md").read_text()
-    assert "| Metric | Method | Sparse | Zigzag | Average |" in md
+    assert "| Metric | Method | Sparse | Dense | Average |" in md
     assert sorted(p.name for p in (out / "figures").iterdir()) == [
+        "dense_000.png",
         "sparse_000.png",
-        "zigzag_000.png",
     ]
-    # the same numbers as running the episodes directly
-    loaded = load_learned(path)
-    env = make_env("sparse", num_envs=2, seed=100000, action=loaded.action, track_return=False)
-    direct = run_episodes(env, loaded.policy, 2)
-    assert float(rows[0]["success_rate"]) == direct.success_rate
-    assert float(rows[0]["collision_rate"]) == direct.collision_rate
+    # the CLI's rates are the fractions of the episodes' own outcomes, counted here from the
+    # records of the same episodes run directly (16 robots: the CLI pads its 2 to 16, so each
+    # robot's actions are the same bit for bit)
+    loaded = load_learned(SHIPPED_AFST)
+    for row in rows:
+        env = make_env(
+            row["scenario"],
+            num_envs=16,
+            seed=EVAL_SEED,
+            action=loaded.action,
+            track_return=False,
+        )
+        records = run_episodes(env, loaded.policy, EVAL_EPISODES).records
+        assert [r.index for r in records] == list(range(EVAL_EPISODES))
+        arrivals = [r for r in records if r.arrived]
+        success = len(arrivals) / EVAL_EPISODES
+        assert 0 < success < 1, (row["scenario"], success)
+        assert float(row["success_rate"]) == success
+        assert float(row["collision_rate"]) == sum(r.collided for r in records) / EVAL_EPISODES
+        assert float(row["timeout_rate"]) == sum(r.timeout for r in records) / EVAL_EPISODES
+        reach = sum(r.sim_time for r in arrivals) / len(arrivals)
+        assert float(row["reach_time"]) == pytest.approx(reach, rel=1e-6)
     # errors: a learned method without its checkpoint, the wrong method for a checkpoint
     capsys.readouterr()
     assert (
         eval_main(["method=afst", f"checkpoint={tmp_path / 'nope.pt'}", f"output_dir={out}"]) == 2
     )
     assert "checkpoint not found" in capsys.readouterr().err
-    assert eval_main(["method=camdrl", f"checkpoint={path}", f"output_dir={out}"]) == 2
+    assert eval_main(["method=camdrl", f"checkpoint={SHIPPED_AFST}", f"output_dir={out}"]) == 2
     assert "holds a 'afst' policy" in capsys.readouterr().err
     assert eval_main(["episodes=0", f"output_dir={out}"]) == 2
 

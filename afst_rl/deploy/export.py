@@ -230,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args["threads"])
     checkpoint = Path(args["checkpoint"])
     net = load_decision_net(checkpoint)
-    from afst_rl.training.checkpoint import load_checkpoint
+    from afst_rl.checkpoint import load_checkpoint
 
     config = load_checkpoint(checkpoint)["config"]
     fmt = args["format"]

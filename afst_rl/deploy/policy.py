@@ -15,8 +15,8 @@ from torch import nn
 
 from afst_rl import keys
 from afst_rl.actions import ActionConfig
+from afst_rl.checkpoint import CheckpointError, load_checkpoint, load_state
 from afst_rl.modules import NetworkSpec, make_actor
-from afst_rl.training.checkpoint import CheckpointError, load_checkpoint, load_state
 
 EXPORTABLE_KINDS = ("tp", "fixed", "direct3d")  # Gaussian actors whose mean maps to (v, omega, d)
 

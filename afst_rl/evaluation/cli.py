@@ -227,8 +227,8 @@ def main(argv: list[str] | None = None) -> int:
     import hydra
     from omegaconf import DictConfig
 
+    from afst_rl.checkpoint import CheckpointError
     from afst_rl.evaluation.tables import markdown_table, write_csv
-    from afst_rl.training.checkpoint import CheckpointError
     from afst_rl.world import MapError
 
     if not (CONF_DIR / "eval.yaml").is_file():

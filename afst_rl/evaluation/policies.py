@@ -14,7 +14,7 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from afst_rl.training.checkpoint import CheckpointError, load_checkpoint, load_state
+from afst_rl.checkpoint import CheckpointError, load_checkpoint, load_state
 from afst_rl.training.factory import ActionConfig
 
 LEARNED = ("afst", "camdrl", "sddqn", "go_dwa", "afst-elu", "afst-egae", "afst-smdp", "afst-tp")

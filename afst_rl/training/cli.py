@@ -289,7 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import DictConfig
 
-    from afst_rl.training.checkpoint import CheckpointError
+    from afst_rl.checkpoint import CheckpointError
     from afst_rl.training.run import (
         check_fresh_run_dir,
         check_scenario,

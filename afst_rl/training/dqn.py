@@ -22,8 +22,8 @@ from torchrl.objectives import SoftUpdate
 
 from afst_rl import keys
 from afst_rl.baselines.sddqn import make_qnet, make_sddqn_loss
+from afst_rl.checkpoint import CheckpointError, load_optimizer, load_state
 from afst_rl.modules.precision import set_precision
-from afst_rl.training.checkpoint import CheckpointError, load_optimizer, load_state
 from afst_rl.training.collect import batch_stats
 from afst_rl.training.loop import run_epochs
 from afst_rl.training.run import TrainConfig, init_checkpoint, start_run

@@ -36,7 +36,7 @@ def rewind_logs(run_dir: str | Path, step: int) -> None:
     TensorBoard event files cannot be edited: a marker event (``purge_step=step + 1``) makes
     TensorBoard drop the events after ``step`` written before it.
     """
-    from afst_rl.training.checkpoint import write_text_atomic
+    from afst_rl.checkpoint import write_text_atomic
 
     logs = Path(run_dir) / "logs"
     for path in logs.glob("*/scalars/*.csv"):

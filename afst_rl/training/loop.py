@@ -16,7 +16,7 @@ from typing import Protocol
 
 from torch import nn
 
-from afst_rl.training.checkpoint import load_checkpoint, save_checkpoint
+from afst_rl.checkpoint import load_checkpoint, save_checkpoint
 from afst_rl.training.collect import make_collector
 from afst_rl.training.logging import make_logger
 from afst_rl.training.run import (

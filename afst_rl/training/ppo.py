@@ -17,13 +17,13 @@ import torch
 from torchrl.objectives import ClipPPOLoss
 
 from afst_rl import keys
+from afst_rl.checkpoint import load_optimizer, load_state
 from afst_rl.envs import RewardSpec
 from afst_rl.modules import NetworkSpec, make_actor, make_value
 from afst_rl.modules.networks import observation_keys
 from afst_rl.modules.precision import set_precision
 from afst_rl.objectives import ESTIMATORS, make_estimator
 from afst_rl.objectives.shaping import add_potential_shaping
-from afst_rl.training.checkpoint import load_optimizer, load_state
 from afst_rl.training.collect import batch_stats
 from afst_rl.training.loop import run_epochs
 from afst_rl.training.run import TrainConfig, init_checkpoint, start_run

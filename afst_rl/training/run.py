@@ -17,17 +17,17 @@ from pathlib import Path
 from tqdm import tqdm
 
 from afst_rl import wait_policy
-from afst_rl.cpu import configure_threads
-from afst_rl.envs.navigation import MODES
-from afst_rl.episodes import EvalSummary, run_episodes
-from afst_rl.modules import NetworkSpec
-from afst_rl.modules.precision import check_precision, resolve_precision
-from afst_rl.training.checkpoint import (
+from afst_rl.checkpoint import (
     CheckpointError,
     load_checkpoint,
     remove_stray_temporaries,
     write_text_atomic,
 )
+from afst_rl.cpu import configure_threads
+from afst_rl.envs.navigation import MODES
+from afst_rl.episodes import EvalSummary, run_episodes
+from afst_rl.modules import NetworkSpec
+from afst_rl.modules.precision import check_precision, resolve_precision
 from afst_rl.training.factory import COLLECTORS, ActionConfig, make_env, scenario_kwargs
 from afst_rl.training.logging import LOGGERS, rewind_logs
 from afst_rl.training.seeding import seed_everything

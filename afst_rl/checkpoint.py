@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 
 CHECKPOINT_VERSION = 1
-SHIPPED = Path(__file__).resolve().parents[2] / "checkpoints"  # the repository's trained policies
+SHIPPED = Path(__file__).resolve().parents[1] / "checkpoints"  # the repository's trained policies
 
 
 class CheckpointError(RuntimeError):
