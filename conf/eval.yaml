@@ -24,7 +24,7 @@ start: null
 goal: null
 tasks: null
 threads: 0  # torch threads (0 = all cores; the choice is printed at start-up)
-dwa: {}  # filled from conf/dwa.yaml; override fields as dwa.predict_time=2.0
+dwa: {}  # DWA's settings: afst_rl.baselines.dwa.DWAConfig (its defaults); override as dwa.predict_time=2.0
 hydra:
   run:
     dir: ${output_dir}

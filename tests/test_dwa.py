@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -296,9 +295,18 @@ def test_stops_short_of_a_wall_with_the_goal_behind_it():
     assert 0.17 <= closest < 0.6  # it approached the wall but never touched it
 
 
-def test_conf_dwa_yaml_mirrors_the_dataclass():
-    import yaml
+def test_afst_eval_dwa_settings_are_the_dataclass():
+    """afst-eval's dwa.* settings are DWAConfig's fields and defaults (no YAML copy to drift);
+    an override is typed and reaches DWAConfig, an unknown field is refused when composing."""
+    from hydra.errors import ConfigCompositionException
 
-    conf = yaml.safe_load((Path(__file__).parents[1] / "conf" / "dwa.yaml").read_text())
-    assert set(conf) == {f.name for f in fields(DWAConfig)}
-    assert DWAConfig(**conf) == DWAConfig()
+    from afst_rl.evaluation.cli import compose_eval
+
+    composed = compose_eval([]).dwa
+    assert set(composed) == {f.name for f in fields(DWAConfig)}
+    assert DWAConfig(**composed) == DWAConfig()
+    changed = DWAConfig(**compose_eval(["dwa.predict_time=2", "dwa.v_samples=5"]).dwa)
+    assert changed.predict_time == 2.0 and isinstance(changed.predict_time, float)
+    assert changed.v_samples == 5
+    with pytest.raises(ConfigCompositionException):
+        compose_eval(["dwa.predict_tim=2.0"])

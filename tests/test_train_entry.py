@@ -76,3 +76,19 @@ def _obs():
     return TensorDict(
         {keys.LOCAL_MAP: torch.zeros(2, 1, 48, 48), keys.GOAL: torch.ones(2, 2)}, batch_size=[2]
     )
+
+
+def test_a_python_default_run_is_the_command_line_default_run():
+    """PPOConfig() and a bare `afst-train` are the same run, setting for setting; so are
+    DQNConfig's own settings and `afst-train method=sddqn`'s (one source of truth for defaults)."""
+    cli, python = config_from_hydra(compose()), PPOConfig()
+    differ = {
+        name: (getattr(cli, name), getattr(python, name))
+        for name in PPOConfig.__dataclass_fields__
+        if getattr(cli, name) != getattr(python, name)
+    }
+    assert differ == {}
+    sddqn = config_from_hydra(compose("method=sddqn"), overrides=["method=sddqn"])
+    own = {"replay_size", "batch_size", "updates_per_batch", "q_lr", "eps_init", "eps_end"}
+    own |= {"eps_frames", "target_tau"}
+    assert {n: getattr(sddqn, n) for n in own} == {n: getattr(DQNConfig(), n) for n in own}

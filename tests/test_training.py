@@ -162,7 +162,7 @@ def test_eval_config_takes_method_override():
     }
     from afst_rl.baselines.dwa import DWAConfig
 
-    assert DWAConfig(**full.dwa) == DWAConfig()  # DWA defaults come from conf/dwa.yaml
+    assert DWAConfig(**full.dwa) == DWAConfig()  # DWA defaults come from DWAConfig itself
     assert compose_eval(["dwa.predict_time=2.0"]).dwa.predict_time == 2.0
 
 

@@ -31,6 +31,11 @@ FAR = 1e3  # distance [m] reported where a local map has no laser return
 class DWAConfig:
     """Parameters of the DWA baseline (defaults: TurtleBot 2 limits of the paper, tuned weights).
 
+    afst-eval takes them as ``dwa.<field>=value`` overrides (``afst-eval method=dwa
+    dwa.predict_time=2.0``); this dataclass is afst-eval's structured config for them. Measured
+    with the defaults (seed 100000, 200 episodes, Mode1, on the scenarios before issue 7's
+    rebuild): success 0.97 on sparse and 0.97 on dense.
+
     Args:
         max_lin_vel: v_m, translational velocity limit [m/s]. Defaults to 0.6.
         max_ang_vel: omega_m, rotational velocity limit [rad/s]. Defaults to 0.9.

@@ -16,7 +16,8 @@ EVAL_CONFIG = "afst_eval"  # name of conf/eval.yaml in Hydra's ConfigStore
 
 
 def register_eval_config() -> str:
-    """Store conf/eval.yaml in Hydra's ConfigStore and return its name there.
+    """Store conf/eval.yaml, with DWA's settings as the structured config of
+    :class:`~afst_rl.baselines.dwa.DWAConfig`, in Hydra's ConfigStore and return its name there.
 
     afst-eval composes it without a config folder on the search path: conf/ also holds
     afst-train's config groups (method/, preset/, ...), and with conf/ on the path Hydra reads
@@ -25,8 +26,13 @@ def register_eval_config() -> str:
     from hydra.core.config_store import ConfigStore
     from omegaconf import OmegaConf
 
+    from afst_rl.baselines.dwa import DWAConfig
+
     node = OmegaConf.load(CONF_DIR / "eval.yaml")
-    node.dwa = OmegaConf.load(CONF_DIR / "dwa.yaml")  # DWA defaults, overridable as dwa.<field>=
+    # DWA's settings are its dataclass (one source of truth): typed, dwa.<field>= overrides
+    # them, and an unknown field is refused by name when the config is composed
+    node.dwa = OmegaConf.structured(DWAConfig)
+    OmegaConf.set_readonly(node.dwa, False)  # a frozen dataclass; the command line overrides it
     ConfigStore.instance().store(name=EVAL_CONFIG, node=node)
     return EVAL_CONFIG
 

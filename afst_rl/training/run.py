@@ -62,8 +62,10 @@ class TrainConfig:
     reward_scale: float = 0.01  # rewards are multiplied by this for learning only
     # budget and updates
     frames_per_batch: int = 4096  # decisions per epoch
-    total_frames: int = 3_000_000
-    max_wall_time: float | None = None  # [s] stop (and checkpoint) after this much training
+    # the cpu preset's budget, as afst-train's default (tests/test_train_entry.py keeps a
+    # Python default run and a command-line default run the same)
+    total_frames: int = 6_000_000
+    max_wall_time: float | None = 4800.0  # [s] stop (and checkpoint) after this much training
     max_grad_norm: float = 1.0
     # network
     network: NetworkSpec = field(default_factory=NetworkSpec)
