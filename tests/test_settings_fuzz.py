@@ -25,7 +25,14 @@ VALUES = st.one_of(
     st.text(max_size=4),
     st.lists(st.integers(-3, 70), max_size=4),
 )
-FUZZ = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# derandomize: the same 100 values each run (a reproducible CI), no example database on disk
+FUZZ = settings(
+    max_examples=100,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 
 
 def _stored(cfg, name: str):
