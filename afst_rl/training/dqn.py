@@ -1,6 +1,7 @@
 """SDDQN training: epsilon-greedy collection -> replay buffer -> semi-Markov double-DQN updates.
 
-Same run folder, collector, logs and checkpoints as PPO (:mod:`afst_rl.training.run`); its own
+The same epoch skeleton, run folder, logs and checkpoints as PPO (:mod:`afst_rl.training.loop`,
+:mod:`afst_rl.training.run`), with :class:`DQNLearner` plugged in; its own
 config, :class:`DQNConfig`. A checkpoint holds the Q and target networks, the optimizer and the
 counters (epsilon follows the decisions); a resume starts with an empty replay buffer, since
 50,000 transitions of two local maps each are about 1 GB, and collects ``4 x batch_size``

@@ -1,9 +1,10 @@
 """AFST training (paper Alg. 1): collect in parallel -> EGAE -> PPO policy / value updates.
 
-Reads top to bottom like CleanRL's ppo_continuous_action.py: config -> networks -> loop. The
-pieces shared with SDDQN (run folder, collector, epoch bookkeeping) live in
-:mod:`afst_rl.training.run` and :mod:`afst_rl.training.collect`. Library code takes a plain
-:class:`PPOConfig`; the Hydra CLI builds it.
+Reads top to bottom like CleanRL's ppo_continuous_action.py: config -> networks -> the learn
+step (:class:`PPOLearner`) -> the loop. The epoch skeleton shared with SDDQN (collect -> learn ->
+log -> validate -> checkpoint) is :func:`afst_rl.training.loop.run_epochs`; the run folder and
+bookkeeping are :mod:`afst_rl.training.run`. Library code takes a plain :class:`PPOConfig`; the
+Hydra CLI builds it.
 """
 
 from __future__ import annotations
