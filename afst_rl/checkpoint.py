@@ -26,48 +26,13 @@ class CheckpointError(RuntimeError):
     """A checkpoint that is missing, unreadable or does not fit the requested networks."""
 
 
-def save_checkpoint(path: str | Path, payload: dict) -> Path:
-    """Write ``payload`` (tensors, numbers, strings, lists, dicts only) atomically.
-
-    The file is written to a temporary name in the same folder and renamed over ``path``, so an
-    interrupted save never destroys the previous checkpoint.
-    """
-    path = Path(path)
-    payload = {"version": CHECKPOINT_VERSION, **payload}
-    tmp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except OSError as err:  # a full disk, a read-only or vanished folder
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
-        kept = " (the previous one is intact)" if path.is_file() else ""
-        raise CheckpointError(
-            f"cannot write checkpoint '{path}': {err.strerror or err}{kept}; free disk space or "
-            "make the run folder writable, then continue with resume=<its last.pt>"
-        ) from err
-    except BaseException:
-        if tmp is not None:
-            Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def write_text_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` as :func:`save_checkpoint` writes a checkpoint: into a
-    temporary file beside it, flushed to disk, then renamed over it (a kill leaves the old file
-    or the new one, never half of either)."""
-    path = Path(path)
+def _write_atomic(path: Path, write, binary: bool) -> Path:
+    """Call ``write(f)`` on a temporary file beside ``path``, flush it to disk and rename it over
+    ``path``: a kill leaves the old file or the new one, never half of either."""
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb" if binary else "w") as f:
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
@@ -76,6 +41,30 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def save_checkpoint(path: str | Path, payload: dict) -> Path:
+    """Write ``payload`` (tensors, numbers, strings, lists, dicts only) atomically.
+
+    The file is written to a temporary name in the same folder and renamed over ``path``, so an
+    interrupted save never destroys the previous checkpoint.
+    """
+    path = Path(path)
+    payload = {"version": CHECKPOINT_VERSION, **payload}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return _write_atomic(path, lambda f: torch.save(payload, f), binary=True)
+    except OSError as err:  # a full disk, a read-only or vanished folder
+        kept = " (the previous one is intact)" if path.is_file() else ""
+        raise CheckpointError(
+            f"cannot write checkpoint '{path}': {err.strerror or err}{kept}; free disk space or "
+            "make the run folder writable, then continue with resume=<its last.pt>"
+        ) from err
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` as :func:`save_checkpoint` writes a checkpoint (atomically)."""
+    return _write_atomic(Path(path), lambda f: f.write(text), binary=False)
 
 
 def load_checkpoint(path: str | Path) -> dict:

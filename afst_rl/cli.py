@@ -89,12 +89,7 @@ def _scenario_from_args(a):
     from afst_rl.world import FromMap, GridMap, make_scenario
 
     if a.map:
-        path = Path(a.map)
-        grid = (
-            GridMap.from_ros_yaml(path)
-            if path.suffix in (".yaml", ".yml")
-            else GridMap.from_image(path, a.resolution)
-        )
+        grid = GridMap.load(a.map, a.resolution)
         start = None if a.start is None else [float(v) for v in a.start]
         goal = None if a.goal is None else [float(v) for v in a.goal]
         return FromMap(grid, start=start, goal=goal)

@@ -250,24 +250,11 @@ def test_bf16_falls_back_to_fp32_with_one_line_on_a_cpu_without_it(monkeypatch, 
 
 
 def test_sddqn_trains_in_bf16(tmp_path):
-    from afst_rl.training.dqn import DQNConfig, train_dqn
+    from tiny_runs import tiny_dqn_config
 
-    cfg = DQNConfig(
-        run_dir=str(tmp_path / "q"),
-        method="sddqn",
-        action=ActionConfig(kind="discrete"),
-        num_envs=8,
-        frames_per_batch=64,
-        total_frames=256,
-        batch_size=16,
-        updates_per_batch=2,
-        eval_every=1000,
-        checkpoint_every=1,
-        progress=False,
-        threads=1,
-        network=NetworkSpec(channels=(4, 4), hidden=16, goal_hidden=8),
-        precision="bf16",
-    )
+    from afst_rl.training.dqn import train_dqn
+
+    cfg = tiny_dqn_config(tmp_path / "q", precision="bf16")
     result = train_dqn(cfg)
     assert result["frames"] == 256 and torch.isfinite(torch.tensor(result["loss"]))
 

@@ -72,27 +72,12 @@ def test_resumed_learning_rates_take_effect(tmp_path, cli, overrides, moved):
 
 
 def test_resumed_q_lr_takes_effect(tmp_path):
-    from afst_rl.modules import NetworkSpec
+    from tiny_runs import tiny_dqn_config
 
-    kw = dict(
-        method="sddqn",
-        action=ActionConfig(kind="discrete"),
-        num_envs=8,
-        frames_per_batch=64,
-        batch_size=16,
-        updates_per_batch=2,
-        eval_every=1000,
-        checkpoint_every=1,
-        progress=False,
-        threads=1,
-        network=NetworkSpec(channels=(4, 4), hidden=16, goal_hidden=8),
-    )
     run = tmp_path / "q"
-    train(DQNConfig(run_dir=str(run), total_frames=256, **kw))
+    train(tiny_dqn_config(run))
     before = load_checkpoint(run / "last.pt")["policy"]
-    resumed = DQNConfig(
-        run_dir=str(run), total_frames=384, q_lr=1e-12, resume=str(run / "last.pt"), **kw
-    )
+    resumed = tiny_dqn_config(run, total_frames=384, q_lr=1e-12, resume=str(run / "last.pt"))
     train(resumed)
     after = load_checkpoint(run / "last.pt")
     assert after["counters"]["frames"] == 384

@@ -61,3 +61,25 @@ def config_with(name: str, value):
     if cls is DQNConfig:
         kw.update(method="sddqn", action={"kind": "discrete"})
     return cls(**kw)
+
+
+def tiny_dqn_config(run_dir, **overrides) -> DQNConfig:
+    """An SDDQN config of the same size (8 robots, 64 decisions per epoch, tiny nets) that
+    updates from its 4th epoch on (a buffer of 4 x batch_size) and trains 256 decisions."""
+    kw = dict(
+        run_dir=str(run_dir),
+        method="sddqn",
+        action={"kind": "discrete"},
+        num_envs=8,
+        frames_per_batch=64,
+        total_frames=256,
+        batch_size=16,
+        updates_per_batch=2,
+        eval_every=1000,
+        checkpoint_every=1,
+        progress=False,
+        threads=1,
+        network=TINY_NET,
+    )
+    kw.update(overrides)
+    return DQNConfig(**kw)

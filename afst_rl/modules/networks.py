@@ -152,6 +152,7 @@ class NavigationNet(nn.Module):
         self.cnn = nn.Sequential(*layers).to(memory_format=torch.channels_last)
         self.trail = spec.trail
         self.goal_frames = spec.goal_frames
+        self.extra_keys = observation_keys(spec)[2:]  # what forward's *extra are
         goal_in = 5 + 4 * spec.trail + 3 * (spec.goal_frames - 1)
         if spec.goal_hidden:
             self.goal_mlp = nn.Sequential(nn.Linear(goal_in, spec.goal_hidden), nn.ReLU())
@@ -174,7 +175,7 @@ class NavigationNet(nn.Module):
             memory_format=torch.channels_last
         )
         g = goal_features(goal.reshape(-1, 2))
-        wanted = observation_keys(self._spec_flags())[2:]
+        wanted = self.extra_keys
         if len(extra) < len(wanted):
             raise ValueError(
                 f"this network also reads the observations {wanted} (network.trail / "
@@ -190,9 +191,6 @@ class NavigationNet(nn.Module):
             z = torch.cat([self.cnn(m), self.goal_mlp(g)], dim=-1)
             h = self.fuse(z)
         return self.head(h.float()).reshape(*batch, -1)
-
-    def _spec_flags(self) -> NetworkSpec:
-        return NetworkSpec(trail=self.trail, goal_frames=self.goal_frames)
 
 
 def make_actor(
