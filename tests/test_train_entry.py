@@ -68,7 +68,9 @@ def test_shipped_checkpoints_parse_and_load(path):
     cfg = config_from_dict(stored)
     assert type(cfg) is (DQNConfig if stored.get("algorithm") == "dqn" else PPOConfig)
     loaded = load_learned(path)
-    assert loaded.name == path.stem
+    ablation = stored.get("ablation", "none")
+    method = stored["method"] if ablation == "none" else f"{stored['method']}-{ablation}"
+    assert loaded.name == method  # afst-general.pt is an afst policy
     assert keys.ACTION in loaded.policy(_obs()).keys()
 
 
