@@ -11,7 +11,7 @@ from afst_rl.training.logging import read_scalar_csv
 
 CURVES = (
     ("success_rate", "training success rate"),
-    ("val_success_rate", "validation success rate (100 fixed sparse episodes)"),
+    ("val_success_rate", "validation success rate (fixed episodes of the training scenario)"),
     ("episode_return", "episode return"),
     ("mean_duration", "mean action duration tau [s]"),
 )
