@@ -6,6 +6,7 @@
 #            afst-eval backend=robot scenarios=[scatter1,scatter2,box_spiral,box_zigzag] episodes=100
 method: afst
 checkpoint: checkpoints/afst.pt  # ignored by dwa
+label: null  # the policy's name in the tables, progress bars and figure titles (null: the method's, e.g. afst, afst-elu); e.g. label=afst-general
 scenarios: [sparse, dense, spiral, zigzag, hybrid, spiral_narrow]  # the paper's five (the average) and, beside them, the narrow spiral of the first reproduction
 scenario: null  # a single scenario (e.g. from_map) instead of the list
 episodes: 500

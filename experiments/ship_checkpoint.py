@@ -74,6 +74,7 @@ def main() -> None:
     overrides = [
         f"method={method}",
         f"checkpoint={target}",
+        f"label={a.name}",
         f"episodes={a.episodes}",
         f"scenarios=[{a.scenarios}]",
         f"threads={a.threads}",
@@ -99,7 +100,7 @@ def main() -> None:
         f"Trained for {c['epoch']} epochs, {c['frames']} decisions, {c['wall_time'] / 60:.0f} min of wall time "
         f"(2-core CPU, shared with other jobs). Evaluated on {a.episodes} fixed episodes per scenario "
         f"(seed 100000, Mode1, deterministic policy mean):\n\n"
-        f"    .venv/bin/afst-eval method={method} checkpoint=checkpoints/{a.name}.pt scenarios=[{scenarios}] episodes={a.episodes}\n\n"
+        f"    .venv/bin/afst-eval method={method} checkpoint=checkpoints/{a.name}.pt label={a.name} scenarios=[{scenarios}] episodes={a.episodes}\n\n"
     )
     table = markdown_table(rows, average_over=paper_average(rows)) + average_note(rows)
     (out / f"{a.name}.eval.md").write_text(header + table)

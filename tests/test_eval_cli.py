@@ -31,6 +31,28 @@ def test_dwa_table_is_reproducible_with_a_row_per_scenario(tmp_path):
     assert list((tmp_path / "a" / "figures").glob("*.png"))
 
 
+@pytest.mark.parametrize("backend", ["sim", "robot"])
+def test_label_names_the_policy_in_rows_tables_and_titles(tmp_path, backend):
+    """label=NAME replaces the method's name in the rows and the table; the episodes are the
+    same as without it."""
+    args = ["method=dwa", "scenarios=[sparse]", "episodes=2", "num_envs=2", *FAST]
+    if backend == "robot":  # faults off: a late decision (wall clock) would change the episode
+        args += ["backend=robot", "robot.faults.preset=off", "max_sim_time=5"]
+    assert eval_main([*args, "label=my-dwa", f"output_dir={tmp_path / 'named'}"]) == 0
+    assert eval_main([*args, f"output_dir={tmp_path / 'plain'}"]) == 0
+    named, plain = (
+        _rows(tmp_path / "named" / "results.csv"),
+        _rows(tmp_path / "plain" / "results.csv"),
+    )
+    assert [r["method"] for r in named] == ["my-dwa"] and [r["method"] for r in plain] == ["dwa"]
+    skip = {"method", "planning_time", "wall_s", "planning_ms_per_decision"}
+    skip |= {"compute_ms_per_decision"}  # wall clock
+    assert [{k: v for k, v in r.items() if k not in skip} for r in named] == [
+        {k: v for k, v in r.items() if k not in skip} for r in plain
+    ]
+    assert "| my-dwa |" in (tmp_path / "named" / "results.md").read_text()
+
+
 @pytest.mark.parametrize("method", ["dwa", "afst"])  # the bare env, and the learned policies' one
 def test_max_decisions_sets_the_episode_budget(tmp_path, method):
     """With a budget of 2 decisions every sparse episode collides or times out (none reaches
@@ -100,6 +122,9 @@ def test_from_map_tasks_csv(tmp_path):
         (["method=dwa", "sample='false'"], "sample must be true or false, got 'false'"),
         (["method=dwa", "sample=1"], "sample must be true or false, got 1"),
         (["method=dwa", "precision=fp16"], "precision must be one of ('fp32', 'bf16')"),
+        (["method=dwa", "label=''"], "label must be a non-empty name"),
+        (["method=dwa", "label=a|b"], "label must be a non-empty name without '|'"),
+        (["method=dwa", "label=7"], "label must be a non-empty name"),
     ],
 )
 def test_bad_input_is_a_clear_error(tmp_path, capsys, args, message):

@@ -114,6 +114,12 @@ def check_eval_settings(cfg) -> None:
                 f"{key} must be true or false, got {value!r} (a {type(value).__name__}); "
                 f"write {key}=true or {key}=false, unquoted"
             )
+    label = cfg.get("label")
+    if label is not None and (not isinstance(label, str) or not label.strip() or "|" in label):
+        raise ValueError(
+            f"label must be a non-empty name without '|' (it names the policy in the tables), "
+            f"got {label!r}; write e.g. label=afst-general, or leave it out"
+        )
     if cfg.get("max_sim_time") is not None:
         _seconds(cfg.get("max_sim_time"))
     if cfg.get("threads") is not None:  # null: automatic, as 0
@@ -169,6 +175,7 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
     loaded = make_policy(
         str(cfg.method), cfg.checkpoint, precision=precision, **dict(cfg.get("dwa") or {})
     )
+    name = str(cfg.get("label") or loaded.name)  # the name in the rows, bars and titles
     out_dir = Path(str(cfg.output_dir))
     rows = []
     for scenario in scenarios:
@@ -189,7 +196,7 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
             env = make_env(scenario, action=loaded.action, track_return=False, **common)
         bar = tqdm(
             total=int(cfg.episodes),
-            desc=f"{loaded.name} {scenario.name}",
+            desc=f"{name} {scenario.name}",
             unit="ep",
             dynamic_ncols=True,
         )
@@ -206,16 +213,14 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         bar.close()
         wall = time.perf_counter() - t0
         # Table II's metrics, and people_collision_rate where the scenario has people
-        rows.append(
-            {"method": loaded.name, "scenario": scenario.name, **summary.row(), "wall_s": wall}
-        )
+        rows.append({"method": name, "scenario": scenario.name, **summary.row(), "wall_s": wall})
         base = env.base_env if hasattr(env, "base_env") else env
         for rec in summary.records[: int(cfg.figures)]:
             if rec.poses is None or rec.commands is None:
                 continue
             ep = scenario.episode(int(cfg.seed), rec.index)
             outcome = outcome_text(rec.arrived, rec.collided, rec.people_collided)
-            title = f"{loaded.name} {scenario.name} #{rec.index}: {outcome}, {rec.decisions} decisions, {rec.sim_time:.1f} s"
+            title = f"{name} {scenario.name} #{rec.index}: {outcome}, {rec.decisions} decisions, {rec.sim_time:.1f} s"
             img = render_episode(
                 ep,
                 rec.poses,

@@ -56,7 +56,7 @@ def evaluate_robot(cfg, scenarios: list, figures: list[Path] | None = None) -> l
     make = make_controllers(
         str(cfg.method), checkpoint, DWAConfig(**dict(cfg.get("dwa") or {})), laser=config.laser
     )
-    name = str(cfg.method)
+    name = str(cfg.get("label") or cfg.method)  # the name in the rows, bars and titles
     out_dir = Path(str(cfg.output_dir))
     rows = []
     for scenario in scenarios:
