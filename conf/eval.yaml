@@ -6,7 +6,7 @@
 #            afst-eval backend=robot scenarios=[scatter1,scatter2,box_spiral,box_zigzag] episodes=100
 method: afst
 checkpoint: checkpoints/afst.pt  # ignored by dwa
-label: null  # the policy's name in the tables, progress bars and figure titles (null: the method's, e.g. afst, afst-elu); e.g. label=afst-general
+label: ${method}  # the policy's name in the tables, progress bars, figure titles and the default output folder; e.g. label=afst-general
 scenarios: [sparse, dense, spiral, zigzag, hybrid, spiral_narrow]  # the paper's five (the average) and, beside them, the narrow spiral of the first reproduction
 scenario: null  # a single scenario (e.g. from_map) instead of the list
 episodes: 500
@@ -19,7 +19,7 @@ num_envs: 100  # robots evaluated in one batch
 sample: false  # true: sample actions instead of the policy mean
 precision: fp32  # fp32 | bf16: the policy network in bf16 autocast (whatever the checkpoint trained in)
 figures: 3  # trajectory figures per scenario (first episodes)
-output_dir: outputs/eval/${method}
+output_dir: outputs/eval/${label}
 map: null
 resolution: 0.05  # [m/px] for a plain image map
 start: null

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 from afst_rl.checkpoint import load_checkpoint, save_checkpoint
@@ -52,6 +53,9 @@ def main() -> None:
         "--no-eval", action="store_true", help="skip the evaluation (keep the shipped one)"
     )
     a = p.parse_args()
+    label = Path(a.name).name  # reproduce/afst-elu is labelled afst-elu in its tables
+    if not re.fullmatch(r"[A-Za-z][\w.-]*", label):  # checked before anything is written
+        p.error(f"name {a.name!r}: use letters, digits, '_', '.' and '-', starting with a letter")
     ckpt = load_checkpoint(a.source)
     out = ROOT / "checkpoints"
     target = save_checkpoint(
@@ -74,7 +78,7 @@ def main() -> None:
     overrides = [
         f"method={method}",
         f"checkpoint={target}",
-        f"label={a.name}",
+        f"label={label}",
         f"episodes={a.episodes}",
         f"scenarios=[{a.scenarios}]",
         f"threads={a.threads}",
@@ -84,8 +88,8 @@ def main() -> None:
     shipped = out / f"{a.name}.eval.csv"
     if a.merge and shipped.is_file():  # the shipped rows of the scenarios not evaluated now
         new = {r["scenario"]: r for r in rows}
-        kept = {  # read_csv gives floats: the episode count stays an integer
-            r["scenario"]: {**r, "episodes": int(r["episodes"])}
+        kept = {  # read_csv gives floats: the episode count stays an integer; one name
+            r["scenario"]: {**r, "method": label, "episodes": int(r["episodes"])}
             for r in read_csv(shipped)
             if r["scenario"] not in new
         }
@@ -100,7 +104,7 @@ def main() -> None:
         f"Trained for {c['epoch']} epochs, {c['frames']} decisions, {c['wall_time'] / 60:.0f} min of wall time "
         f"(2-core CPU, shared with other jobs). Evaluated on {a.episodes} fixed episodes per scenario "
         f"(seed 100000, Mode1, deterministic policy mean):\n\n"
-        f"    .venv/bin/afst-eval method={method} checkpoint=checkpoints/{a.name}.pt label={a.name} scenarios=[{scenarios}] episodes={a.episodes}\n\n"
+        f"    .venv/bin/afst-eval method={method} checkpoint=checkpoints/{a.name}.pt label={label} scenarios=[{scenarios}] episodes={a.episodes}\n\n"
     )
     table = markdown_table(rows, average_over=paper_average(rows)) + average_note(rows)
     (out / f"{a.name}.eval.md").write_text(header + table)

@@ -62,7 +62,7 @@ def test_train_setting_is_refused_by_name_or_accepted_in_range(name):
     check()
 
 
-EVAL_KEYS = [*INTEGER_KEYS, "max_sim_time", "threads", "resolution"]
+EVAL_KEYS = [*INTEGER_KEYS, "max_sim_time", "threads", "resolution", "label"]
 
 
 @pytest.mark.parametrize("name", EVAL_KEYS)
@@ -84,6 +84,9 @@ def test_eval_setting_is_refused_by_name_or_accepted_in_range(name):
             assert (value is None and name in ("max_decisions", "threads")) or (
                 isinstance(value, int) and not isinstance(value, bool) and value >= low
             ), (name, value)
+        elif name == "label":  # null: the method's name
+            assert value is None or (isinstance(value, str) and value.strip()), value
+            assert value is None or (value.isprintable() and "|" not in value), value
         elif value is not None or name != "max_sim_time":
             assert isinstance(value, int | float) and not isinstance(value, bool)
             assert math.isfinite(value) and value > 0, (name, value)

@@ -115,10 +115,13 @@ def check_eval_settings(cfg) -> None:
                 f"write {key}=true or {key}=false, unquoted"
             )
     label = cfg.get("label")
-    if label is not None and (not isinstance(label, str) or not label.strip() or "|" in label):
+    if label is not None and not (
+        isinstance(label, str) and label.strip() and label.isprintable() and "|" not in label
+    ):
         raise ValueError(
             f"label must be a non-empty name without '|' (it names the policy in the tables), "
-            f"got {label!r}; write e.g. label=afst-general, or leave it out"
+            f"got {label!r}; write e.g. label=afst-general (quote a number: label='7'), or "
+            f"leave it out"
         )
     if cfg.get("max_sim_time") is not None:
         _seconds(cfg.get("max_sim_time"))
@@ -293,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
             faults = cfg.robot.faults
             budget += f", backend=robot (faults preset {faults.preset}, tick {cfg.robot.tick} s)"
         (out / "results.md").write_text(
-            f"# {cfg.method}: {cfg.episodes} episodes per scenario, seed {cfg.seed}, {cfg.mode}"
+            f"# {rows[0]['method']}: {cfg.episodes} episodes per scenario, seed {cfg.seed}, {cfg.mode}"
             f"{budget}\n\n" + table
         )
         print(table)
