@@ -45,6 +45,37 @@ class EpisodeRecord:
     crowd: np.ndarray | None = None
 
 
+EPISODE_COLUMNS = (
+    "method",
+    "scenario",
+    "index",
+    "outcome",
+    "people_collided",
+    "decisions",
+    "sim_time",
+    "path_length",
+)
+
+
+def episode_row(method: str, scenario: str, record: EpisodeRecord) -> dict:
+    """One row of an evaluation's episodes.csv: the episode's index in its stream, its outcome
+    (arrived | collision | timeout), whether a person hit the robot (empty without people),
+    decisions, simulated time [s] and path length [m]. Rows of two evaluations of the same
+    scenario and seed pair up by index (the same episode), for paired comparisons."""
+    outcome = "arrived" if record.arrived else "collision" if record.collided else "timeout"
+    people = "" if record.people_collided is None else int(record.people_collided)
+    return {
+        "method": method,
+        "scenario": scenario,
+        "index": record.index,
+        "outcome": outcome,
+        "people_collided": people,
+        "decisions": record.decisions,
+        "sim_time": record.sim_time,
+        "path_length": record.path_length,
+    }
+
+
 @dataclass
 class EvalSummary:
     """Aggregate metrics of the paper's tables (reach time/length over successful episodes)."""

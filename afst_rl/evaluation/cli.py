@@ -148,9 +148,12 @@ def check_eval_settings(cfg) -> None:
         )
 
 
-def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
+def evaluate_method(
+    cfg, figures: list[Path] | None = None, episodes: list[dict] | None = None
+) -> list[dict]:
     """Run cfg.method on each scenario; returns result rows and writes the first
     ``cfg.figures`` trajectory figures of each scenario (their paths appended to ``figures``).
+    ``episodes`` gets one :func:`~afst_rl.episodes.episode_row` per episode.
 
     Every scenario (name, map, tasks file) is built before any episode runs, so a bad one in
     ``scenarios=[sparse,nosuch]`` fails at once rather than after sparse's episodes."""
@@ -158,7 +161,7 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
 
     from afst_rl.cpu import configure_threads
     from afst_rl.envs import NavigationEnv
-    from afst_rl.episodes import run_episodes
+    from afst_rl.episodes import episode_row, run_episodes
     from afst_rl.evaluation.policies import make_policy
     from afst_rl.evaluation.render import outcome_text, render_episode, save_png
     from afst_rl.modules.precision import resolve_precision
@@ -173,7 +176,7 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
     if cfg.get("backend", "sim") == "robot":
         from afst_rl.evaluation.robot import evaluate_robot
 
-        return evaluate_robot(cfg, scenarios, figures)
+        return evaluate_robot(cfg, scenarios, figures, episodes)
     precision = resolve_precision(str(cfg.get("precision", "fp32")), who="afst-eval")
     loaded = make_policy(
         str(cfg.method), cfg.checkpoint, precision=precision, **dict(cfg.get("dwa") or {})
@@ -217,6 +220,8 @@ def evaluate_method(cfg, figures: list[Path] | None = None) -> list[dict]:
         wall = time.perf_counter() - t0
         # Table II's metrics, and people_collision_rate where the scenario has people
         rows.append({"method": name, "scenario": scenario.name, **summary.row(), "wall_s": wall})
+        if episodes is not None:
+            episodes.extend(episode_row(name, scenario.name, r) for r in summary.records)
         base = env.base_env if hasattr(env, "base_env") else env
         for rec in summary.records[: int(cfg.figures)]:
             if rec.poses is None or rec.commands is None:
@@ -246,6 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     from omegaconf import DictConfig
 
     from afst_rl.checkpoint import CheckpointError
+    from afst_rl.episodes import EPISODE_COLUMNS
     from afst_rl.evaluation.tables import (
         COLUMNS,
         METRICS,
@@ -270,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             t0 = time.perf_counter()
             figures: list[Path] = []
-            rows = evaluate_method(cfg, figures)
+            episodes: list[dict] = []
+            rows = evaluate_method(cfg, figures, episodes)
         except (ValueError, CheckpointError, MapError, OSError) as err:
             print(f"error: {err}", file=sys.stderr)
             status["code"] = 2
@@ -285,6 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         # people_collision_rate only where a scenario had people: crowd-free tables keep Table II's
         columns, metrics = with_crowd(rows, columns, metrics)
         write_csv(rows, out / "results.csv", columns)
+        write_csv(episodes, out / "episodes.csv", EPISODE_COLUMNS)
         table = markdown_table(rows, metrics, paper_average(rows))
         table += average_note(rows)
         budget = "".join(
@@ -302,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
         print(table)
         total = time.perf_counter() - t0
         print(
-            f"wrote {out / 'results.csv'}, {out / 'results.md'}"
+            f"wrote {out / 'results.csv'}, {out / 'results.md'}, {out / 'episodes.csv'}"
             + (f" and {len(figures)} figures in {out / 'figures'}" if figures else " (no figures)")
             + f" ({total:.0f} s; "
             + ", ".join(f"{r['scenario']} {r['wall_s']:.0f} s" for r in rows)

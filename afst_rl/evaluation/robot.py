@@ -40,7 +40,9 @@ def robot_settings(cfg) -> RobotConfig:
     return robot_config(settings, str(cfg.mode), cfg.get("max_sim_time"), cfg.get("max_decisions"))
 
 
-def evaluate_robot(cfg, scenarios: list, figures: list[Path] | None = None) -> list[dict]:
+def evaluate_robot(
+    cfg, scenarios: list, figures: list[Path] | None = None, episodes: list[dict] | None = None
+) -> list[dict]:
     """Run cfg.method through the robot loop on each of ``scenarios`` (built Scenario objects);
     rows of Table II's columns plus :data:`ROBOT_COLUMNS`, figures as afst-eval writes them."""
     import time
@@ -48,6 +50,7 @@ def evaluate_robot(cfg, scenarios: list, figures: list[Path] | None = None) -> l
     from tqdm import tqdm
 
     from afst_rl.baselines.dwa import DWAConfig
+    from afst_rl.episodes import episode_row
     from afst_rl.evaluation.render import arc_points, outcome_text, render_trajectory, save_png
     from afst_rl.robot import make_controllers, robot_metrics, run_robot_episodes
 
@@ -84,6 +87,8 @@ def evaluate_robot(cfg, scenarios: list, figures: list[Path] | None = None) -> l
                 **robot_metrics(summary.records),
             }
         )
+        if episodes is not None:
+            episodes.extend(episode_row(name, scenario.name, r) for r in summary.records)
         for rec in summary.records[: int(cfg.figures)]:
             ep = scenario.episode(int(cfg.seed), rec.index)
             title = (
