@@ -160,7 +160,8 @@ def _policy(checkpoint: str | None):
 
 def _record_and_draw(env, policy, out) -> tuple[Path, str]:
     """Roll one episode of robot 0 and write its trajectory figure; returns (path, outcome text)."""
-    from afst_rl.evaluation.render import outcome_text, render_episode, save_png
+    from afst_rl.episodes import outcome_text
+    from afst_rl.evaluation.render import render_episode, save_png
     from afst_rl.evaluation.rollout import record_episode
 
     traj = record_episode(env, policy)

@@ -45,6 +45,15 @@ class EpisodeRecord:
     crowd: np.ndarray | None = None
 
 
+def outcome_text(arrived: bool, collided: bool, people_collided: bool | None = None) -> str:
+    """'arrived', 'collision' ('collision with a person' when ``people_collided``) or 'timeout'."""
+    if arrived:
+        return "arrived"
+    if collided:
+        return "collision with a person" if people_collided else "collision"
+    return "timeout"
+
+
 EPISODE_COLUMNS = (
     "method",
     "scenario",
@@ -62,13 +71,12 @@ def episode_row(method: str, scenario: str, record: EpisodeRecord) -> dict:
     (arrived | collision | timeout), whether a person hit the robot (empty without people),
     decisions, simulated time [s] and path length [m]. Rows of two evaluations of the same
     scenario and seed pair up by index (the same episode), for paired comparisons."""
-    outcome = "arrived" if record.arrived else "collision" if record.collided else "timeout"
     people = "" if record.people_collided is None else int(record.people_collided)
     return {
         "method": method,
         "scenario": scenario,
         "index": record.index,
-        "outcome": outcome,
+        "outcome": outcome_text(record.arrived, record.collided),
         "people_collided": people,
         "decisions": record.decisions,
         "sim_time": record.sim_time,

@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 from pathlib import Path
 
+from hydra.errors import HydraException
+
 from afst_rl.checkpoint import load_checkpoint, save_checkpoint
-from afst_rl.evaluation.cli import compose_eval, evaluate_method
+from afst_rl.evaluation.cli import check_eval_settings, compose_eval, evaluate_method
 from afst_rl.evaluation.curves import training_log
 from afst_rl.evaluation.tables import (
     average_note,
@@ -54,21 +55,8 @@ def main() -> None:
     )
     a = p.parse_args()
     label = Path(a.name).name  # reproduce/afst-elu is labelled afst-elu in its tables
-    if not re.fullmatch(r"[A-Za-z][\w.-]*", label):  # checked before anything is written
-        p.error(f"name {a.name!r}: use letters, digits, '_', '.' and '-', starting with a letter")
     ckpt = load_checkpoint(a.source)
     out = ROOT / "checkpoints"
-    target = save_checkpoint(
-        out / f"{a.name}.pt", {k: v for k, v in ckpt.items() if k != "version"}
-    )
-    (out / f"{a.name}.config.json").write_text(json.dumps(ckpt["config"], indent=2) + "\n")
-    log = training_log(Path(a.source).parent)
-    if log:
-        lines = "".join(json.dumps(row) + "\n" for row in log)
-        (out / f"{a.name}.train.jsonl").write_text(lines)
-        print(f"wrote {out / f'{a.name}.train.jsonl'}: {len(log)} logged steps")
-    if a.no_eval:
-        return
     cfg = ckpt["config"]
     method = (
         cfg["method"]
@@ -77,14 +65,28 @@ def main() -> None:
     )
     overrides = [
         f"method={method}",
-        f"checkpoint={target}",
+        f"checkpoint={out / f'{a.name}.pt'}",
         f"label={label}",
         f"episodes={a.episodes}",
         f"scenarios=[{a.scenarios}]",
         f"threads={a.threads}",
         f"output_dir=outputs/ship/{a.name}",
     ]
-    rows = evaluate_method(compose_eval(overrides))
+    try:  # the evaluation's settings, the name among them, checked before anything is written
+        eval_cfg = compose_eval(overrides)
+        check_eval_settings(eval_cfg)
+    except (ValueError, HydraException) as err:
+        p.error(f"name {a.name!r}: {err}")
+    save_checkpoint(out / f"{a.name}.pt", {k: v for k, v in ckpt.items() if k != "version"})
+    (out / f"{a.name}.config.json").write_text(json.dumps(ckpt["config"], indent=2) + "\n")
+    log = training_log(Path(a.source).parent)
+    if log:
+        lines = "".join(json.dumps(row) + "\n" for row in log)
+        (out / f"{a.name}.train.jsonl").write_text(lines)
+        print(f"wrote {out / f'{a.name}.train.jsonl'}: {len(log)} logged steps")
+    if a.no_eval:
+        return
+    rows = evaluate_method(eval_cfg)
     shipped = out / f"{a.name}.eval.csv"
     if a.merge and shipped.is_file():  # the shipped rows of the scenarios not evaluated now
         new = {r["scenario"]: r for r in rows}

@@ -22,10 +22,9 @@ import math
 
 import numpy as np
 
-from afst_rl.episodes import run_episodes
+from afst_rl.episodes import outcome_text, run_episodes
 from afst_rl.evaluation.durations import plot_duration_trajectories
 from afst_rl.evaluation.policies import load_learned
-from afst_rl.evaluation.render import outcome_text
 from afst_rl.training.factory import make_env
 from afst_rl.world import Episode, Scenario, make_scenario
 from afst_rl.world.paths import shortest_path

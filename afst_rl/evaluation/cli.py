@@ -161,9 +161,9 @@ def evaluate_method(
 
     from afst_rl.cpu import configure_threads
     from afst_rl.envs import NavigationEnv
-    from afst_rl.episodes import episode_row, run_episodes
+    from afst_rl.episodes import episode_row, outcome_text, run_episodes
     from afst_rl.evaluation.policies import make_policy
-    from afst_rl.evaluation.render import outcome_text, render_episode, save_png
+    from afst_rl.evaluation.render import render_episode, save_png
     from afst_rl.modules.precision import resolve_precision
     from afst_rl.training.factory import make_env
 
@@ -173,15 +173,15 @@ def evaluate_method(
         raise ValueError("no scenario to evaluate: set scenario=NAME or scenarios=[NAME,...]")
     scenarios = [_scenario(str(name), cfg) for name in names]
     configure_threads(int(cfg.get("threads") or 0), who="afst-eval")
+    name = str(cfg.get("label") or cfg.method)  # the name in the rows, bars and titles
     if cfg.get("backend", "sim") == "robot":
         from afst_rl.evaluation.robot import evaluate_robot
 
-        return evaluate_robot(cfg, scenarios, figures, episodes)
+        return evaluate_robot(cfg, scenarios, name, figures, episodes)
     precision = resolve_precision(str(cfg.get("precision", "fp32")), who="afst-eval")
     loaded = make_policy(
         str(cfg.method), cfg.checkpoint, precision=precision, **dict(cfg.get("dwa") or {})
     )
-    name = str(cfg.get("label") or loaded.name)  # the name in the rows, bars and titles
     out_dir = Path(str(cfg.output_dir))
     rows = []
     for scenario in scenarios:

@@ -35,19 +35,19 @@ def paired_outcomes(a: list[dict], b: list[dict]) -> list[dict]:
     """One dict per scenario the two evaluations share: episodes, SR of each, the counts of
     episodes both / only a / only b / neither arrived in, and McNemar's exact p. The episodes
     pair by (scenario, index); a scenario whose episode indices differ is an error."""
-    rows = []
-    scenarios = [
-        s for s in dict.fromkeys(r["scenario"] for r in a) if s in {r["scenario"] for r in b}
-    ]
+
+    def arrived(rows: list[dict], scenario: str) -> dict[int, bool]:
+        return {
+            int(r["index"]): r["outcome"] == "arrived" for r in rows if r["scenario"] == scenario
+        }
+
+    in_b = {r["scenario"] for r in b}
+    scenarios = [s for s in dict.fromkeys(r["scenario"] for r in a) if s in in_b]
     if not scenarios:
         raise ValueError("the two evaluations share no scenario")
+    rows = []
     for scenario in scenarios:
-        arrived_a = {
-            int(r["index"]): r["outcome"] == "arrived" for r in a if r["scenario"] == scenario
-        }
-        arrived_b = {
-            int(r["index"]): r["outcome"] == "arrived" for r in b if r["scenario"] == scenario
-        }
+        arrived_a, arrived_b = arrived(a, scenario), arrived(b, scenario)
         if arrived_a.keys() != arrived_b.keys():
             raise ValueError(
                 f"{scenario}: the two evaluations ran different episodes ({len(arrived_a)} and "

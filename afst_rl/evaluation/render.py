@@ -180,15 +180,6 @@ def save_png(image: np.ndarray, path: str | Path) -> Path:
     return path
 
 
-def outcome_text(arrived: bool, collided: bool, people_collided: bool | None = None) -> str:
-    """'arrived', 'collision' ('collision with a person' when ``people_collided``) or 'timeout'."""
-    if arrived:
-        return "arrived"
-    if collided:
-        return "collision with a person" if people_collided else "collision"
-    return "timeout"
-
-
 def render_episode(
     episode,
     poses: np.ndarray,

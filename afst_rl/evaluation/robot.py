@@ -41,17 +41,22 @@ def robot_settings(cfg) -> RobotConfig:
 
 
 def evaluate_robot(
-    cfg, scenarios: list, figures: list[Path] | None = None, episodes: list[dict] | None = None
+    cfg,
+    scenarios: list,
+    name: str,
+    figures: list[Path] | None = None,
+    episodes: list[dict] | None = None,
 ) -> list[dict]:
     """Run cfg.method through the robot loop on each of ``scenarios`` (built Scenario objects);
-    rows of Table II's columns plus :data:`ROBOT_COLUMNS`, figures as afst-eval writes them."""
+    rows of Table II's columns plus :data:`ROBOT_COLUMNS` under the policy's ``name``, figures
+    and episode rows as afst-eval writes them."""
     import time
 
     from tqdm import tqdm
 
     from afst_rl.baselines.dwa import DWAConfig
-    from afst_rl.episodes import episode_row
-    from afst_rl.evaluation.render import arc_points, outcome_text, render_trajectory, save_png
+    from afst_rl.episodes import episode_row, outcome_text
+    from afst_rl.evaluation.render import arc_points, render_trajectory, save_png
     from afst_rl.robot import make_controllers, robot_metrics, run_robot_episodes
 
     config = robot_settings(cfg)
@@ -59,7 +64,6 @@ def evaluate_robot(
     make = make_controllers(
         str(cfg.method), checkpoint, DWAConfig(**dict(cfg.get("dwa") or {})), laser=config.laser
     )
-    name = str(cfg.get("label") or cfg.method)  # the name in the rows, bars and titles
     out_dir = Path(str(cfg.output_dir))
     rows = []
     for scenario in scenarios:
