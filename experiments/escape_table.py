@@ -2,6 +2,9 @@
 
 .venv/bin/python experiments/escape_table.py ROW [ROW ...] --episodes 200 --out results/escape/evidence.md
 
+--append adds the rows to an existing table of the same episodes, seed and scenarios instead of
+rewriting it (the evaluations are deterministic, so the rows already there need no rerun).
+
 A ROW is ``label=checkpoint[,sample][,cap=SECONDS]``: ``sample`` evaluates the sampled policy
 (seeded) instead of the mean, ``cap=8`` lets the env execute durations up to 8 s instead of the
 checkpoint's cap. Episodes come from the validation stream (seed 10000) unless --seed: tune
@@ -123,6 +126,19 @@ def markdown(results: list[dict], episodes: int, seed: int, scenarios=SCENARIOS)
     return "\n".join(lines) + "\n"
 
 
+def append_rows(existing: str, table: str, out: Path) -> str:
+    """The table ``existing`` (as written to ``out``) with the rows of ``table`` added; a
+    SystemExit when their headings differ (other episodes, seed or scenarios)."""
+    old, new = existing.splitlines(), table.splitlines()
+    if old[:4] != new[:4]:
+        raise SystemExit(
+            f"--append: {out} is a table of other settings; its heading is\n  {old[0] if old else ''}\n"
+            f"and these rows' is\n  {new[0]}\nuse the same --episodes, --seed and --scenarios, "
+            "or write to another --out"
+        )
+    return "\n".join(old + new[4:]) + "\n"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -132,13 +148,23 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=10_000)
     p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
     p.add_argument("--out", default="results/escape/evidence.md")
+    p.add_argument("--append", action="store_true", help="add the rows to --out's table")
     a = p.parse_args()
     rows = [parse_row(r) for r in a.rows]
+    out = Path(a.out)
+    if a.append and not out.is_file():
+        raise SystemExit(f"--append: {out} does not exist; run without --append to write it")
+    heading = markdown([], a.episodes, a.seed, a.scenarios)
+    if a.append:  # refused before the evaluations run, not after
+        append_rows(out.read_text(), heading, out)
     results = [evaluate_row(r, a.episodes, a.seed, a.scenarios) for r in rows]
     table = markdown(results, a.episodes, a.seed, a.scenarios)
-    out = Path(a.out)
+    if a.append:
+        table = append_rows(out.read_text(), table, out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(table)
+    partial = out.with_name(out.name + ".partial")
+    partial.write_text(table)
+    partial.replace(out)  # a table already there is never left half-written
     print(table)
     print(out)
 

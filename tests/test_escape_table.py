@@ -45,3 +45,28 @@ def test_the_average_is_over_the_papers_five():
     cells = text.splitlines()[-1].split(" | ")
     assert cells[4:11] == ["1.000", "0.500", "0.200", "0.300", "0.000", "0.900", "0.400"]
     assert "not the paper's" in text
+
+
+def _row(label, sparse):
+    sr = {"sparse": sparse, "dense": 0.5, "spiral": 0.2, "zigzag": 0.3, "hybrid": 0.0}
+    row = {"label": label, "sample": False, "cap": None, "frames": 1e6, "at_cap": 0.0}
+    return row | {"sr": {**sr, "spiral_narrow": 0.9}, "median_trap": 0.1, "median_open": 0.2}
+
+
+def test_append_adds_rows_to_a_table_of_the_same_settings(tmp_path):
+    out = tmp_path / "evidence.md"
+    first = table.markdown([_row("a", 1.0)], 100, 10000)
+    added = table.append_rows(first, table.markdown([_row("b", 0.8)], 100, 10000), out)
+    assert added == table.markdown([_row("a", 1.0), _row("b", 0.8)], 100, 10000)
+
+
+def test_append_refuses_a_table_of_other_settings(tmp_path):
+    out = tmp_path / "evidence.md"
+    first = table.markdown([_row("a", 1.0)], 100, 10000)
+    for other in (
+        table.markdown([_row("b", 0.8)], 200, 10000),  # other episodes
+        table.markdown([_row("b", 0.8)], 100, 100000),  # other seed
+        table.markdown([_row("b", 0.8)], 100, 10000, ("sparse", "dense")),  # other scenarios
+    ):
+        with pytest.raises(SystemExit, match="a table of other settings"):
+            table.append_rows(first, other, out)
