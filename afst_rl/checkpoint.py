@@ -89,6 +89,14 @@ def load_checkpoint(path: str | Path) -> dict:
     return payload
 
 
+def weights_only(payload: dict) -> dict:
+    """``payload`` without its optimisers' states (the ``*_opt`` entries: Adam's moments, twice
+    the weights' size): enough to evaluate, deploy or start a run from (``init_from=``), not to
+    resume one. Marked ``weights_only: True`` so that a resume can say why it is refused."""
+    kept = {k: v for k, v in payload.items() if not k.endswith("_opt") and k != "version"}
+    return {**kept, "weights_only": True}
+
+
 def remove_stray_temporaries(folder: str | Path) -> list[Path]:
     """Delete the ``*.pt.*.tmp`` files that a save interrupted by a kill left in ``folder``;
     returns them. (A finished save renames its temporary file, so any left over is garbage.)"""

@@ -7,7 +7,9 @@ evaluation result.
 Writes checkpoints/<name>.pt (atomically), checkpoints/<name>.config.json,
 checkpoints/<name>.train.jsonl (the run's logged scalars, one JSON line per logged step, when the
 checkpoint's folder has CSV logs) and checkpoints/<name>.eval.md / .eval.csv (afst-eval on the
-test stream, seed 100000; ``--no-eval`` keeps an evaluation shipped before).
+test stream, seed 100000; ``--no-eval`` keeps an evaluation shipped before). ``--weights-only``
+leaves out the optimisers' states (for the bigger networks: a mid-size checkpoint is 16 MB with
+them, 5 MB without).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pathlib import Path
 
 from hydra.errors import HydraException
 
-from afst_rl.checkpoint import load_checkpoint, save_checkpoint
+from afst_rl.checkpoint import load_checkpoint, save_checkpoint, weights_only
 from afst_rl.evaluation.cli import check_eval_settings, compose_eval, evaluate_method
 from afst_rl.evaluation.curves import training_log
 from afst_rl.evaluation.tables import (
@@ -53,6 +55,12 @@ def main() -> None:
     p.add_argument(
         "--no-eval", action="store_true", help="skip the evaluation (keep the shipped one)"
     )
+    p.add_argument(
+        "--weights-only",
+        action="store_true",
+        help="ship without the optimisers' states (a third of the size; init_from= still works, "
+        "resume= does not)",
+    )
     a = p.parse_args()
     label = Path(a.name).name  # reproduce/afst-elu is labelled afst-elu in its tables
     ckpt = load_checkpoint(a.source)
@@ -77,7 +85,8 @@ def main() -> None:
         check_eval_settings(eval_cfg)
     except (ValueError, HydraException) as err:
         p.error(f"name {a.name!r}: {err}")
-    save_checkpoint(out / f"{a.name}.pt", {k: v for k, v in ckpt.items() if k != "version"})
+    payload = weights_only(ckpt) if a.weights_only else ckpt
+    save_checkpoint(out / f"{a.name}.pt", {k: v for k, v in payload.items() if k != "version"})
     (out / f"{a.name}.config.json").write_text(json.dumps(ckpt["config"], indent=2) + "\n")
     log = training_log(Path(a.source).parent)
     if log:

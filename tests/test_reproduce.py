@@ -21,7 +21,7 @@ from afst_rl.checkpoint import load_checkpoint
 from afst_rl.episodes import EvalSummary
 from afst_rl.evaluation import reproduction
 from afst_rl.evaluation.claims import check_claims, claim_c1, target_average
-from afst_rl.evaluation.curves import seed_mean_curve, training_log
+from afst_rl.evaluation.curves import plot_training_curves, seed_mean_curve, training_log
 from afst_rl.evaluation.reproduction import (
     EVALUATED,
     NARROW,
@@ -288,6 +288,20 @@ def test_training_log_merges_the_scalars_by_decision_count(tmp_path):
         {"frames": 192, "success_rate": 0.75},
     ]
     assert training_log(tmp_path / "no_run") == []
+
+
+def test_training_curves_of_a_folder_without_logs_are_an_error(tmp_path):
+    """A mistyped run folder is named in an error, not drawn as an empty figure."""
+    logs = tmp_path / "run" / "logs" / "train" / "scalars"
+    logs.mkdir(parents=True)
+    np.savetxt(logs / "success_rate.csv", [[64, 0.25], [128, 0.5]], delimiter=",")
+    out = plot_training_curves({"good": tmp_path / "run"}, tmp_path / "curves.png")
+    assert out.is_file()
+    with pytest.raises(FileNotFoundError, match="typo=.*no_run"):
+        plot_training_curves(
+            {"good": tmp_path / "run", "typo": tmp_path / "no_run"}, tmp_path / "bad.png"
+        )
+    assert not (tmp_path / "bad.png").exists()
 
 
 # ------------------------------------------------------------------------------ the script

@@ -64,7 +64,15 @@ def seed_mean_curve(run_dirs, name: str = "val_success_rate") -> dict[str, np.nd
 
 
 def plot_training_curves(run_dirs: dict[str, str | Path], out: str | Path, smooth: int = 5) -> Path:
-    """Plot the CURVES of one or more runs (label -> run_dir) into a PNG."""
+    """Plot the CURVES of one or more runs (label -> run_dir) into a PNG; a FileNotFoundError
+    naming the runs that have no CSV logs (an empty figure would look like a run that learned
+    nothing)."""
+    missing = [f"{label}={d}" for label, d in run_dirs.items() if not training_log(d)]
+    if missing:
+        raise FileNotFoundError(
+            "no training logs (logs/train/scalars/*.csv) in: " + ", ".join(missing) + "; give "
+            "label=RUN_DIR with the folder that afst-train wrote (hydra.run.dir)"
+        )
     plt = pyplot()
 
     fig, axes = plt.subplots(1, len(CURVES), figsize=(4.2 * len(CURVES), 3.4))

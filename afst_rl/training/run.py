@@ -373,6 +373,12 @@ def load_resumable(path: str | Path) -> dict:
             else "no other checkpoint in its folder reads; start a new run"
         )
         raise CheckpointError(f"cannot resume: {err}. {hint}") from err
+    if ckpt.get("weights_only"):
+        raise CheckpointError(
+            f"cannot resume '{path}': it holds the weights only, without the optimisers' states "
+            f"(a shipped or stored copy); start a new run from its weights with init_from={path}, "
+            "or resume from the run's own last.pt"
+        )
     return ckpt
 
 

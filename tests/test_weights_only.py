@@ -1,0 +1,43 @@
+"""Checkpoints without the optimisers' states (afst_rl.checkpoint.weights_only, ship_checkpoint's
+--weights-only): they evaluate and start runs like the full checkpoint; a resume is refused."""
+
+from __future__ import annotations
+
+import torch
+from tiny_runs import TINY_ARGS
+
+from afst_rl.checkpoint import load_checkpoint, save_checkpoint, weights_only
+from afst_rl.evaluation.policies import load_learned
+from afst_rl.training.factory import make_env
+from afst_rl.world import make_scenario
+
+TINY = [*TINY_ARGS, "total_frames=64"]
+
+
+def test_weights_only_checkpoint_acts_alike_starts_runs_and_refuses_resume(tmp_path, cli):
+    run = tmp_path / "run"
+    rc, _, err = cli(*TINY, f"hydra.run.dir={run}")
+    assert rc == 0, err
+    full = load_checkpoint(run / "last.pt")
+    assert {"policy_opt", "value_opt"} <= set(full)
+    light = tmp_path / "light.pt"
+    save_checkpoint(light, weights_only(full))
+    stored = load_checkpoint(light)
+    assert not [k for k in stored if k.endswith("_opt")] and stored["weights_only"] is True
+    assert light.stat().st_size < (run / "last.pt").stat().st_size
+    for k, v in full["policy"].items():
+        torch.testing.assert_close(stored["policy"][k], v, atol=0, rtol=0)
+
+    # the same policy: the same actions on the same observations
+    a, b = load_learned(run / "last.pt"), load_learned(light)
+    obs = make_env(make_scenario("sparse"), num_envs=4, seed=3, action=a.action).reset()
+    with torch.no_grad():
+        torch.testing.assert_close(
+            a.policy(obs.clone())["action"], b.policy(obs.clone())["action"], atol=0, rtol=0
+        )
+
+    rc, _, err = cli(*TINY, f"resume={light}", f"hydra.run.dir={tmp_path / 'r'}")
+    assert rc != 0 and "holds the weights only" in err and f"init_from={light}" in err
+
+    rc, _, err = cli(*TINY, f"init_from={light}", f"hydra.run.dir={tmp_path / 'fine'}")
+    assert rc == 0, err
