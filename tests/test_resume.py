@@ -394,6 +394,7 @@ BAD_VALUES = {
     "eval_seed": -5,
     "patience": -1,
     "checkpoint_every": 0,
+    "snapshot_every": -1,
     "threads": -1,
     "progress": "yes",
     "action.tau_tp": 0.0,

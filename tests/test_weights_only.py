@@ -41,3 +41,29 @@ def test_weights_only_checkpoint_acts_alike_starts_runs_and_refuses_resume(tmp_p
 
     rc, _, err = cli(*TINY, f"init_from={light}", f"hydra.run.dir={tmp_path / 'fine'}")
     assert rc == 0, err
+
+
+def test_snapshots_every_n_epochs_are_weights_only_and_a_resume_can_start_them(tmp_path, cli):
+    """snapshot_every=2 over 4 epochs keeps epochs 2 and 4; the last is last.pt's policy. A
+    resume that turns snapshots on keeps them from then on."""
+    run = tmp_path / "run"
+    args = [*TINY_ARGS, "total_frames=256", f"hydra.run.dir={run}"]
+    rc, _, err = cli(*args, "snapshot_every=2")
+    assert rc == 0, err
+    snaps = sorted((run / "snapshots").glob("*.pt"))
+    assert [p.name for p in snaps] == ["epoch_00002.pt", "epoch_00004.pt"]
+    last = load_checkpoint(run / "last.pt")
+    for path, epoch in zip(snaps, (2, 4), strict=True):
+        snap = load_checkpoint(path)
+        assert snap["weights_only"] and "policy_opt" not in snap
+        assert snap["counters"]["epoch"] == epoch and snap["counters"]["frames"] == 64 * epoch
+    for k, v in last["policy"].items():
+        torch.testing.assert_close(load_checkpoint(snaps[-1])["policy"][k], v, atol=0, rtol=0)
+
+    plain = tmp_path / "plain"
+    rc, _, err = cli(*TINY_ARGS, "total_frames=128", f"hydra.run.dir={plain}")
+    assert rc == 0, err
+    assert not (plain / "snapshots").exists()  # off by default
+    rc, _, err = cli(f"resume={plain / 'last.pt'}", "total_frames=192", "snapshot_every=3")
+    assert rc == 0, err
+    assert [p.name for p in (plain / "snapshots").glob("*.pt")] == ["epoch_00003.pt"]

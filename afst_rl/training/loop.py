@@ -16,7 +16,7 @@ from typing import Protocol
 
 from torch import nn
 
-from afst_rl.checkpoint import load_checkpoint, save_checkpoint
+from afst_rl.checkpoint import load_checkpoint, save_checkpoint, weights_only
 from afst_rl.training.collect import make_collector
 from afst_rl.training.logging import make_logger
 from afst_rl.training.run import (
@@ -69,9 +69,11 @@ def run_epochs(
         learner.load(ckpt)
         counters.update(ckpt["counters"])
 
-    def checkpoint(name: str, extra: dict | None = None) -> Path:
+    def checkpoint(name: str, extra: dict | None = None, weights: bool = False) -> Path:
+        """Save ``run_dir/name``; ``weights``: without the optimisers' states (a snapshot)."""
         payload = {**run_record(cfg), **learner.state(), "counters": dict(counters)}
-        return save_checkpoint(run_dir / name, {**payload, **(extra or {})})
+        payload = {**payload, **(extra or {})}
+        return save_checkpoint(run_dir / name, weights_only(payload) if weights else payload)
 
     if stop_reason(cfg, counters) is not None:
         return counters

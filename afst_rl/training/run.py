@@ -99,6 +99,9 @@ class TrainConfig:
     # stop after this many validations without a new best SR (0 = off)
     patience: int = setting(0, NON_NEGATIVE_INT)
     checkpoint_every: int = setting(5, POSITIVE_INT)  # epochs
+    # keep a weights-only snapshot, snapshots/epoch_<E>.pt, every this many epochs (0 = off):
+    # checkpoints of one run differ a lot off the training scenario, so compare several
+    snapshot_every: int = setting(0, NON_NEGATIVE_INT)  # epochs
     logger: str = setting("csv", one_of(LOGGERS))  # csv | tensorboard
     resume: str | None = None
     # a checkpoint whose weights a fresh run starts from (fine-tuning): same method, network
@@ -503,6 +506,8 @@ def end_epoch(
         print(json.dumps({"epoch": counters["epoch"], **line}), flush=True)
     if counters["epoch"] % cfg.checkpoint_every == 0:
         checkpoint("last.pt")
+    if cfg.snapshot_every and counters["epoch"] % cfg.snapshot_every == 0:
+        checkpoint(snapshot_name(counters["epoch"]), weights=True)
     at = f"afst-train: stopping at epoch {counters['epoch']} ({counters['frames']} decisions)"
     reason = patience_spent(cfg, counters)
     if reason is not None:
@@ -512,6 +517,11 @@ def end_epoch(
         print(f"{at}: max_wall_time={cfg.max_wall_time} s used up", flush=True)
         return True
     return False
+
+
+def snapshot_name(epoch: int) -> str:
+    """The run-folder path of the snapshot after ``epoch`` (``snapshot_every``)."""
+    return f"snapshots/epoch_{epoch:05d}.pt"
 
 
 def asdict_summary(summary: EvalSummary) -> dict:
