@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from afst_rl.checkpoint import load_checkpoint
+from afst_rl.checkpoint import load_checkpoint, write_text_atomic
 from afst_rl.episodes import run_episodes
 from afst_rl.evaluation.durations import split_durations
 from afst_rl.evaluation.policies import load_learned
@@ -136,6 +136,12 @@ def append_rows(existing: str, table: str, out: Path) -> str:
             f"and these rows' is\n  {new[0]}\nuse the same --episodes, --seed and --scenarios, "
             "or write to another --out"
         )
+    while old and not old[-1].strip():  # blank lines after the table
+        old.pop()
+    if not old[-1].startswith("|"):
+        raise SystemExit(
+            f"--append: {out} has text after its table; move it out, or write to another --out"
+        )
     return "\n".join(old + new[4:]) + "\n"
 
 
@@ -162,9 +168,7 @@ def main() -> None:
     if a.append:
         table = append_rows(out.read_text(), table, out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(out.name + ".partial")
-    partial.write_text(table)
-    partial.replace(out)  # a table already there is never left half-written
+    write_text_atomic(out, table)  # a table already there is never left half-written
     print(table)
     print(out)
 

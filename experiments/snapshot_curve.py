@@ -28,9 +28,12 @@ SCENARIOS = (*PAPER_SCENARIOS, "spiral_narrow")
 
 
 def evaluate_snapshot(path: Path, cache: Path, episodes: int, seed: int, threads: int) -> dict:
-    """{scenario: SR} of one snapshot, from ``cache`` when it was evaluated before."""
-    if not cache.is_file():
-        method = load_checkpoint(path)["config"]["method"]
+    """{scenario: SR} of one snapshot, from ``cache`` when it was evaluated before (and the
+    snapshot has not been written again since, as a resumed run rewrites the ones it retrains)."""
+    if not cache.is_file() or cache.stat().st_mtime < path.stat().st_mtime:
+        cfg = load_checkpoint(path)["config"]
+        ablation = cfg.get("ablation", "none")
+        method = cfg["method"] if ablation == "none" else f"{cfg['method']}-{ablation}"
         cfg = compose_eval(
             [
                 f"method={method}",
@@ -44,7 +47,9 @@ def evaluate_snapshot(path: Path, cache: Path, episodes: int, seed: int, threads
                 f"output_dir={cache.parent}",
             ]
         )
-        write_csv(evaluate_method(cfg), cache)  # written once the whole snapshot is evaluated
+        partial = cache.with_name(cache.name + ".partial")
+        write_csv(evaluate_method(cfg), partial)
+        partial.replace(cache)  # a kill never leaves a cache cut short
     return {r["scenario"]: float(r["success_rate"]) for r in read_csv(cache)}
 
 
@@ -102,6 +107,8 @@ def main() -> None:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", type=Path, help="folder for the table and figure (RUN/snapshot_eval)")
     a = p.parse_args()
+    if a.last < 1:
+        p.error(f"--last {a.last}: the closing mean needs at least 1 snapshot")
     snapshots = sorted((a.run / "snapshots").glob("epoch_*.pt"))
     if not snapshots:
         p.error(

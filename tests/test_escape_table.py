@@ -70,3 +70,13 @@ def test_append_refuses_a_table_of_other_settings(tmp_path):
     ):
         with pytest.raises(SystemExit, match="a table of other settings"):
             table.append_rows(first, other, out)
+
+
+def test_append_skips_blank_lines_and_refuses_text_after_the_table(tmp_path):
+    out = tmp_path / "evidence.md"
+    first = table.markdown([_row("a", 1.0)], 100, 10000)
+    new = table.markdown([_row("b", 0.8)], 100, 10000)
+    both = table.markdown([_row("a", 1.0), _row("b", 0.8)], 100, 10000)
+    assert table.append_rows(first + "\n\n", new, out) == both
+    with pytest.raises(SystemExit, match="has text after its table"):
+        table.append_rows(first + "\nA note.\n", new, out)

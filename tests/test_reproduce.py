@@ -297,7 +297,7 @@ def test_training_curves_of_a_folder_without_logs_are_an_error(tmp_path):
     np.savetxt(logs / "success_rate.csv", [[64, 0.25], [128, 0.5]], delimiter=",")
     out = plot_training_curves({"good": tmp_path / "run"}, tmp_path / "curves.png")
     assert out.is_file()
-    with pytest.raises(FileNotFoundError, match="typo=.*no_run"):
+    with pytest.raises(FileNotFoundError, match="no_run .label .typo"):
         plot_training_curves(
             {"good": tmp_path / "run", "typo": tmp_path / "no_run"}, tmp_path / "bad.png"
         )

@@ -4,6 +4,7 @@ closing mean and range over the last snapshots."""
 from __future__ import annotations
 
 import importlib.util
+import os
 from pathlib import Path
 
 import pytest
@@ -39,8 +40,12 @@ def test_the_closing_row_is_the_mean_and_range_of_the_last_snapshots():
 
 
 def test_a_snapshot_is_evaluated_once_and_read_back_after(tmp_path, cli, monkeypatch):
+    """An ablation's snapshot (its policy is "afst-elu") is evaluated, cached, read back; a
+    snapshot written again after its cache (a resumed run retrained it) is evaluated again."""
     run = tmp_path / "run"
-    rc, _, err = cli(*TINY_ARGS, "total_frames=64", "snapshot_every=1", f"hydra.run.dir={run}")
+    rc, _, err = cli(
+        *TINY_ARGS, "total_frames=64", "ablation=elu", "snapshot_every=1", f"hydra.run.dir={run}"
+    )
     assert rc == 0, err
     (snap,) = sorted((run / "snapshots").glob("*.pt"))
     cache = run / "snapshot_eval" / "epoch_00001.e2.s10000.csv"
@@ -55,3 +60,7 @@ def test_a_snapshot_is_evaluated_once_and_read_back_after(tmp_path, cli, monkeyp
     assert curve.evaluate_snapshot(snap, cache, episodes=2, seed=10000, threads=1) == first
     with pytest.raises(AssertionError, match="evaluated again"):  # other settings: a new file
         curve.evaluate_snapshot(snap, cache.with_name("x.csv"), 2, 10000, 1)
+    later = cache.stat().st_mtime + 10
+    os.utime(snap, (later, later))  # the snapshot written after its cache
+    with pytest.raises(AssertionError, match="evaluated again"):
+        curve.evaluate_snapshot(snap, cache, 2, 10000, 1)

@@ -1,5 +1,6 @@
-"""Checkpoints without the optimisers' states (afst_rl.checkpoint.weights_only, ship_checkpoint's
---weights-only): they evaluate and start runs like the full checkpoint; a resume is refused."""
+"""Checkpoints without the optimisers' states (afst_rl.checkpoint.weights_only, the snapshots
+of snapshot_every=N): they evaluate and start runs like the full checkpoint; a resume is
+refused; a resume to an earlier epoch removes the snapshots after it."""
 
 from __future__ import annotations
 
@@ -67,3 +68,22 @@ def test_snapshots_every_n_epochs_are_weights_only_and_a_resume_can_start_them(t
     rc, _, err = cli(f"resume={plain / 'last.pt'}", "total_frames=192", "snapshot_every=3")
     assert rc == 0, err
     assert [p.name for p in (plain / "snapshots").glob("*.pt")] == ["epoch_00003.pt"]
+
+
+def test_a_resume_to_an_earlier_epoch_retrains_the_snapshots_after_it(tmp_path, cli):
+    run = tmp_path / "run"
+    args = [*TINY_ARGS, "snapshot_every=1", f"hydra.run.dir={run}"]
+    rc, _, err = cli(*args, "total_frames=128")
+    assert rc == 0, err
+    (run / "epoch2.pt").write_bytes((run / "last.pt").read_bytes())  # a checkpoint at epoch 2
+    rc, _, err = cli(f"resume={run / 'last.pt'}", "total_frames=256")
+    assert rc == 0, err
+    old = load_checkpoint(run / "snapshots" / "epoch_00004.pt")["counters"]["wall_time"]
+    rc, out, err = cli(f"resume={run / 'epoch2.pt'}", "total_frames=192")
+    assert rc == 0, err
+    assert "epoch_00003.pt, a snapshot after the resumed epoch" in out
+    assert "epoch_00004.pt, a snapshot after the resumed epoch" in out
+    names = sorted(p.name for p in (run / "snapshots").glob("*.pt"))
+    assert names == ["epoch_00001.pt", "epoch_00002.pt", "epoch_00003.pt"]  # 3 trained anew
+    retrained = load_checkpoint(run / "snapshots" / "epoch_00003.pt")["counters"]
+    assert retrained["frames"] == 192 and old > 0

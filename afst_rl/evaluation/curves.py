@@ -67,7 +67,7 @@ def plot_training_curves(run_dirs: dict[str, str | Path], out: str | Path, smoot
     """Plot the CURVES of one or more runs (label -> run_dir) into a PNG; a FileNotFoundError
     naming the runs that have no CSV logs (an empty figure would look like a run that learned
     nothing)."""
-    missing = [f"{label}={d}" for label, d in run_dirs.items() if not training_log(d)]
+    missing = [f"{d} (label {label!r})" for label, d in run_dirs.items() if not training_log(d)]
     if missing:
         raise FileNotFoundError(
             "no training logs (logs/train/scalars/*.csv) in: " + ", ".join(missing) + "; give "

@@ -237,7 +237,8 @@ def start_run(cfg: TrainConfig) -> Path:
         init_checkpoint(cfg)  # refused before anything is written
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    for stray in remove_stray_temporaries(run_dir):
+    strays = remove_stray_temporaries(run_dir) + remove_stray_temporaries(run_dir / "snapshots")
+    for stray in strays:
         print(f"afst-train: removed {stray}, left by a save that was interrupted", flush=True)
     if not cfg.resume:
         check_fresh_run_dir(run_dir)
@@ -351,9 +352,12 @@ def _readable_checkpoints(folder: Path, skip: Path) -> list[str]:
         if path.resolve() == skip.resolve():
             continue
         try:
-            counters = load_checkpoint(path).get("counters", {})
+            ckpt = load_checkpoint(path)
         except CheckpointError:
             continue
+        if ckpt.get("weights_only"):  # a resume refuses it
+            continue
+        counters = ckpt.get("counters", {})
         good.append(f"{path} (epoch {counters.get('epoch')}, {counters.get('frames')} decisions)")
     return good
 
@@ -379,7 +383,7 @@ def load_resumable(path: str | Path) -> dict:
     if ckpt.get("weights_only"):
         raise CheckpointError(
             f"cannot resume '{path}': it holds the weights only, without the optimisers' states "
-            f"(a shipped or stored copy); start a new run from its weights with init_from={path}, "
+            f"(a snapshot or a shipped copy); start a new run from its weights with init_from={path}, "
             "or resume from the run's own last.pt"
         )
     return ckpt
@@ -411,7 +415,16 @@ def prepare_resume(cfg: TrainConfig) -> dict:
     ``cfg.run_dir`` to its step, so the resumed run logs no step twice; returns the checkpoint."""
     ckpt = resume_checkpoint(cfg)
     rewind_logs(cfg.run_dir, int(ckpt.get("counters", {}).get("frames", 0)))
+    for later in later_snapshots(cfg.run_dir, int(ckpt.get("counters", {}).get("epoch", 0))):
+        later.unlink()  # trained by the run that is being rewound: this one trains them anew
+        print(f"afst-train: removed {later}, a snapshot after the resumed epoch", flush=True)
     return ckpt
+
+
+def later_snapshots(run_dir: str | Path, epoch: int) -> list[Path]:
+    """The snapshots (``snapshot_every``) in ``run_dir`` of epochs after ``epoch``."""
+    found = sorted((Path(run_dir) / "snapshots").glob("epoch_*.pt"))
+    return [p for p in found if p.stem[6:].isdigit() and int(p.stem[6:]) > epoch]
 
 
 def progress_bar(cfg: TrainConfig, counters: dict) -> tqdm:

@@ -5,7 +5,7 @@
 # epochs. resume=auto makes each sweep resumable: run a killed sweep's command again and its
 # finished jobs are skipped, the interrupted one continues from its last.pt, the rest start.
 # Each job writes to multirun/reproduce/<its overrides>, e.g. multirun/reproduce/method=camdrl,seed=1
-# (experiment=, threads=, progress= and resume= are left out of the folder name, so that
+# (experiment=, threads=, progress=, resume= and snapshot_every= are left out of the folder name, so that
 # typing resume=auto on the command line continues the same folder rather than starting a new one).
 #
 #   AFST, 3 seeds:          afst-train -m +experiment=reproduce seed=0,1,2
@@ -33,4 +33,4 @@ hydra:
   job:
     config:
       override_dirname:
-        exclude_keys: [experiment, threads, progress, resume]
+        exclude_keys: [experiment, threads, progress, resume, snapshot_every]
