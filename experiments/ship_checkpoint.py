@@ -23,6 +23,7 @@ from hydra.errors import HydraException
 from afst_rl.checkpoint import load_checkpoint, save_checkpoint, weights_only
 from afst_rl.evaluation.cli import check_eval_settings, compose_eval, evaluate_method
 from afst_rl.evaluation.curves import training_log
+from afst_rl.evaluation.policies import policy_name
 from afst_rl.evaluation.tables import (
     average_note,
     markdown_table,
@@ -66,11 +67,7 @@ def main() -> None:
     ckpt = load_checkpoint(a.source)
     out = ROOT / "checkpoints"
     cfg = ckpt["config"]
-    method = (
-        cfg["method"]
-        if cfg.get("ablation", "none") == "none"
-        else f"{cfg['method']}-{cfg['ablation']}"
-    )
+    method = policy_name(cfg["method"], cfg.get("ablation", "none"))
     overrides = [
         f"method={method}",
         f"checkpoint={out / f'{a.name}.pt'}",

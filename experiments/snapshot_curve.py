@@ -20,6 +20,7 @@ import numpy as np
 
 from afst_rl.checkpoint import load_checkpoint
 from afst_rl.evaluation.cli import compose_eval, evaluate_method
+from afst_rl.evaluation.policies import policy_name
 from afst_rl.evaluation.tables import read_csv, write_csv
 from afst_rl.figures import pyplot, save_figure
 from afst_rl.world import PAPER_SCENARIOS
@@ -32,8 +33,7 @@ def evaluate_snapshot(path: Path, cache: Path, episodes: int, seed: int, threads
     snapshot has not been written again since, as a resumed run rewrites the ones it retrains)."""
     if not cache.is_file() or cache.stat().st_mtime < path.stat().st_mtime:
         cfg = load_checkpoint(path)["config"]
-        ablation = cfg.get("ablation", "none")
-        method = cfg["method"] if ablation == "none" else f"{cfg['method']}-{ablation}"
+        method = policy_name(cfg["method"], cfg.get("ablation", "none"))
         cfg = compose_eval(
             [
                 f"method={method}",
@@ -47,9 +47,7 @@ def evaluate_snapshot(path: Path, cache: Path, episodes: int, seed: int, threads
                 f"output_dir={cache.parent}",
             ]
         )
-        partial = cache.with_name(cache.name + ".partial")
-        write_csv(evaluate_method(cfg), partial)
-        partial.replace(cache)  # a kill never leaves a cache cut short
+        write_csv(evaluate_method(cfg), cache)  # atomic: a kill never leaves it cut short
     return {r["scenario"]: float(r["success_rate"]) for r in read_csv(cache)}
 
 

@@ -21,6 +21,12 @@ LEARNED = ("afst", "camdrl", "sddqn", "go_dwa", "afst-elu", "afst-egae", "afst-s
 METHODS = LEARNED + ("dwa",)
 
 
+def policy_name(method: str, ablation: str = "none") -> str:
+    """The name a trained policy goes by in afst-eval (``method=``) and its tables: the method,
+    or ``method-ablation`` for an ablation (``afst-elu``)."""
+    return method if ablation == "none" else f"{method}-{ablation}"
+
+
 @dataclass
 class LoadedPolicy:
     """A policy with what the env needs to run it: the one thing every way of running a
@@ -56,7 +62,7 @@ def load_learned(
 
     ckpt = load_checkpoint(path)
     cfg = config_from_dict(ckpt["config"])
-    method = cfg.method if cfg.ablation == "none" else f"{cfg.method}-{cfg.ablation}"
+    method = policy_name(cfg.method, cfg.ablation)
     if expect_method is not None and expect_method != method:
         raise CheckpointError(
             f"checkpoint '{path}' holds a '{method}' policy, not '{expect_method}'; pass the matching method= or checkpoint="

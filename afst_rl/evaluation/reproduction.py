@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from afst_rl.checkpoint import load_checkpoint, write_text_atomic
+from afst_rl.evaluation.policies import policy_name
 from afst_rl.evaluation.tables import (
     COLUMNS,
     METRICS,
@@ -315,7 +316,7 @@ def load_job(
             raise ValueError(
                 f"{folder}/config.json has {key}={flat.get(key)!r}, but this job needs {value!r}"
             )
-    name = config["method"] + ("" if config["ablation"] == "none" else f"-{config['ablation']}")
+    name = policy_name(config["method"], config["ablation"])
     counters = job_counters(folder)
     last, best = counters.get("last"), counters.get("best")
     state, unfinished = "training state unknown", False

@@ -4,9 +4,12 @@ mean over seeds of a method's rows (with the spread of chosen metrics)."""
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+
+from afst_rl.checkpoint import write_text_atomic
 
 COLUMNS = (
     "method",
@@ -62,15 +65,16 @@ def _value(row: dict, key: str):
 
 
 def write_csv(rows: list[dict], path: str | Path, columns: Sequence[str] = COLUMNS) -> Path:
-    """Write the ``columns`` of ``rows`` (default :data:`COLUMNS`) to a CSV file."""
+    """Write the ``columns`` of ``rows`` (default :data:`COLUMNS`) to a CSV file, atomically
+    (:func:`~afst_rl.checkpoint.write_text_atomic`: a kill never leaves one cut short)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(columns))
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: _value(r, k) for k in columns})
-    return path
+    text = io.StringIO(newline="")
+    w = csv.DictWriter(text, fieldnames=list(columns))
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _value(r, k) for k in columns})
+    return write_text_atomic(path, text.getvalue())
 
 
 def parse_row(row: dict[str, str]) -> dict:
