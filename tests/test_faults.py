@@ -15,6 +15,7 @@ import json
 import multiprocessing
 import os
 import signal
+from pathlib import Path
 
 import pytest
 import torch
@@ -23,6 +24,7 @@ from tiny_runs import tiny_config
 from afst_rl.checkpoint import load_checkpoint
 from afst_rl.training.train import train
 
+ROOT = Path(__file__).resolve().parents[1]
 FORK = multiprocessing.get_context("fork")
 EPOCH = 64  # decisions per epoch of the tiny runs
 EVERY = 2  # checkpoint interval [epochs]
@@ -247,7 +249,17 @@ def test_evaluation_is_identical_across_runs_and_batch_sizes(tmp_path, monkeypat
         assert _without_timing(rows) == _without_timing(base), name
 
 
-def test_evaluation_is_identical_with_two_threads(tmp_path, monkeypatch):
-    one = _eval_rows(tmp_path, monkeypatch, "threads1", "threads=1", "num_envs=100")
-    two = _eval_rows(tmp_path, monkeypatch, "threads2", "threads=2", "num_envs=100")
+def test_evaluation_of_the_small_network_is_identical_with_two_threads(tmp_path, monkeypatch):
+    """The cpu preset's small network (the reproduction's AFST seed 0) gives the same table on
+    1 and 2 threads. The mid-size network of the shipped afst.pt does not (its convolutions
+    split their sums over the threads), which is why afst-eval defaults to threads=1."""
+    small = f"checkpoint={ROOT / 'checkpoints' / 'reproduce' / 'afst.pt'}"
+    one = _eval_rows(tmp_path, monkeypatch, "threads1", small, "threads=1", "num_envs=100")
+    two = _eval_rows(tmp_path, monkeypatch, "threads2", small, "threads=2", "num_envs=100")
     assert _without_timing(two) == _without_timing(one)
+
+
+def test_afst_eval_runs_on_one_thread_by_default():
+    from afst_rl.evaluation.cli import compose_eval
+
+    assert compose_eval([]).threads == 1

@@ -59,6 +59,32 @@ def test_train_on_a_map_with_random_pairs_then_fine_tune_with_init_from(own_map,
         torch.testing.assert_close(tuned["policy"][k], v, atol=1e-9, rtol=0)
 
 
+def test_init_from_without_a_network_override_takes_the_checkpoints_network(tmp_path, cli):
+    """init_from= a checkpoint of a network other than the default, with no network setting on
+    the command line: the run takes the checkpoint's network (so the shipped policy fine-tunes
+    whatever its size) and says so; the weights are the checkpoint's."""
+    run = tmp_path / "tiny"
+    rc, _, err = cli(*TINY, f"hydra.run.dir={run}")
+    assert rc == 0, err
+    start = load_checkpoint(run / "last.pt")
+    no_network = [a for a in TINY if not a.startswith("network.")]
+    fine = tmp_path / "fine"
+    rc, out, err = cli(
+        *no_network,
+        f"init_from={run / 'last.pt'}",
+        "policy_lr=1e-12",
+        "value_lr=1e-12",
+        f"hydra.run.dir={fine}",
+    )
+    assert rc == 0, err
+    assert "the checkpoint's network, network.channels=[4, 4], network.hidden=16" in out
+    saved = json.loads((fine / "config.json").read_text())["network"]
+    assert saved == start["config"]["network"]  # every network setting, not just those printed
+    tuned = load_checkpoint(fine / "last.pt")
+    for k, v in start["policy"].items():
+        torch.testing.assert_close(tuned["policy"][k], v, atol=1e-9, rtol=0)
+
+
 def test_tasks_file_on_a_map(own_map, tmp_path, cli):
     env = make_scenario("from_map", map=str(own_map)).episode(0, 0)
     tasks = tmp_path / "tasks.csv"
@@ -78,7 +104,7 @@ def test_tasks_file_on_a_map(own_map, tmp_path, cli):
         (["scenario=from_map", "map=no/such.yaml"], "map YAML not found"),
         (["map=x.yaml"], "read by scenario=from_map only"),
         (["init_from=no/such.pt"], "checkpoint not found"),
-        (["network.hidden=32", "init_from=ROOT/checkpoints/afst.pt"], "network.hidden: 128 in the"),
+        (["network.hidden=32", "init_from=ROOT/checkpoints/afst.pt"], "checkpoint, 32 here"),
     ],
 )
 def test_bad_map_or_init_from_is_refused_before_anything_is_written(tmp_path, cli, args, message):

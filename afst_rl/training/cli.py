@@ -214,6 +214,8 @@ def config_from_hydra(
     With ``resume`` set, the config is the resumed run's own with only the command-line
     ``overrides`` applied (:func:`resumed_config`; ``choices`` are Hydra's chosen group options);
     ``resume=auto`` is that for ``run_dir/last.pt``, or a fresh run when there is none.
+    A fresh run with ``init_from`` and no network override takes the checkpoint's network
+    (:func:`adopt_init_network`).
     """
     from omegaconf import OmegaConf
 
@@ -240,7 +242,31 @@ def config_from_hydra(
             f"setting(s) {foreign} do not apply to algorithm={d.get('algorithm', 'ppo')!r} "
             f"({config_cls.__name__}); drop them or pick the method that uses them"
         )
+    if d.get("init_from") and "network" not in _override_keys(overrides):
+        adopt_init_network(d)
     return config_cls.from_dict(d)
+
+
+def adopt_init_network(d: dict) -> None:
+    """``init_from=CHECKPOINT`` without a ``network``/``network.*`` override: the run takes
+    the checkpoint's network settings (its weights only fit that architecture), in place in the
+    config dict ``d``, and says which changed. With a network override nothing is adopted, and a
+    network that does not fit is refused by :func:`afst_rl.training.run.init_checkpoint`."""
+    from afst_rl.checkpoint import load_checkpoint
+    from afst_rl.training.run import flat_settings
+
+    saved = (load_checkpoint(d["init_from"]).get("config") or {}).get("network")
+    if not isinstance(saved, dict) or not isinstance(d.get("network"), dict):
+        return
+    mine, theirs = flat_settings(d["network"]), flat_settings(saved)
+    changed = {k: v for k, v in theirs.items() if k in mine and mine[k] != v}
+    if changed:
+        d["network"].update({k: v for k, v in saved.items() if k in d["network"]})
+        print(
+            f"afst-train: init_from={d['init_from']}: the checkpoint's network, "
+            + ", ".join(f"network.{k}={v!r}" for k, v in changed.items()),
+            flush=True,
+        )
 
 
 def compose_train(overrides: Sequence[str] = ()):
