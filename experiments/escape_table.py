@@ -3,7 +3,8 @@
 .venv/bin/python experiments/escape_table.py ROW [ROW ...] --episodes 200 --out results/escape/evidence.md
 
 --append adds the rows to an existing table of the same episodes, seed and scenarios instead of
-rewriting it (the evaluations are deterministic, so the rows already there need no rerun).
+rewriting it (the evaluations are deterministic on a given thread count, --threads, 1 unless
+said, so the rows already there need no rerun).
 
 A ROW is ``label=checkpoint[,sample][,cap=SECONDS]``: ``sample`` evaluates the sampled policy
 (seeded) instead of the mean, ``cap=8`` lets the env execute durations up to 8 s instead of the
@@ -22,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from afst_rl.checkpoint import load_checkpoint, write_text_atomic
+from afst_rl.cpu import configure_threads
 from afst_rl.episodes import run_episodes
 from afst_rl.evaluation.durations import split_durations
 from afst_rl.evaluation.policies import load_learned
@@ -155,7 +157,9 @@ def main() -> None:
     p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS))
     p.add_argument("--out", default="results/escape/evidence.md")
     p.add_argument("--append", action="store_true", help="add the rows to --out's table")
+    p.add_argument("--threads", type=int, default=1, help="torch threads (0 = all cores)")
     a = p.parse_args()
+    configure_threads(a.threads, who="escape_table")
     rows = [parse_row(r) for r in a.rows]
     out = Path(a.out)
     if a.append and not out.is_file():

@@ -218,7 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", default="multirun/reproduce", help="the sweep folder")
     p.add_argument("--out", default="results/reproduce")
     p.add_argument("--episodes", type=int, default=500, help="test episodes per scenario")
-    p.add_argument("--threads", type=int, default=0, help="torch threads (0 = all cores)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads (0 = all cores; 1: afst-eval's default)",
+    )
     p.add_argument("--ship", action="store_true", help="copy the jobs to <out>/runs")
     p.add_argument(
         "--max-decisions", type=int, help="test episodes time out after this many decisions"

@@ -108,7 +108,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=10_000, help="validation stream")
-    p.add_argument("--threads", type=int, default=0, help="torch threads (0 = all cores)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads (0 = all cores; 1: afst-eval's default)",
+    )
     p.add_argument("--out", default="results/escape/round2")
     argv = sys.argv[1:] if argv is None else argv
     a = p.parse_args(argv)

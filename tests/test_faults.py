@@ -1,7 +1,7 @@
 """Fault tests (issue 9): kill -9 at chosen points of short training runs (collection, the PPO
 update, logging, a checkpoint save starting and one done), each resumed; a kill in the middle of
-a checkpoint save; evaluation results that do not depend on the run, the
-thread count or the batch size.
+a checkpoint save; evaluation results that do not depend on the run or the batch size (nor,
+for the small network, on the thread count).
 
 The training runs are forked from the test process (no interpreter start-up), so the five
 killed runs and their resumes take a few seconds in all. Each kill is made by the child

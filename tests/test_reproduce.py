@@ -91,6 +91,32 @@ def test_resume_auto_starts_fresh_then_continues_and_a_finished_run_is_a_no_op(t
     assert ((run / "last.pt").read_bytes(), (run / "config.json").read_text()) == before
 
 
+def test_resume_auto_reruns_a_forks_command_and_refuses_another_start(tmp_path, cli):
+    """A fork's command (init_from= with resume=auto, as +experiment=reproduce sets) run again
+    continues the fork from its last.pt, not from the start's weights; the same folder with
+    another init_from= is refused; resume= a checkpoint together with init_from= still is."""
+    start = tmp_path / "start"
+    rc, _, err = cli(*TINY_ARGS, "total_frames=64", f"hydra.run.dir={start}")
+    assert rc == 0, err
+    fork = tmp_path / "fork"
+    args = [*TINY_ARGS, "resume=auto", f"init_from={start / 'last.pt'}", f"hydra.run.dir={fork}"]
+    rc, _, err = cli(*args, "total_frames=128")
+    assert rc == 0, err
+    rc, out, err = cli(*args, "total_frames=256")
+    assert rc == 0, err
+    assert "(not loaded again)" in out and "total_frames: 128 -> 256" in out
+    counters = _counters(fork / "last.pt")
+    assert (counters["epoch"], counters["frames"]) == (4, 256)
+    assert _steps(fork) == [64, 128, 192, 256]  # continued, not restarted
+
+    other = [a.replace(str(start / "last.pt"), str(fork / "best.pt")) for a in args]
+    rc, _, err = cli(*other, "total_frames=512")
+    assert rc == 2 and f"started from init_from={start / 'last.pt'}" in err, err
+    assert _counters(fork / "last.pt")["frames"] == 256
+    rc, _, err = cli(f"resume={fork / 'last.pt'}", f"init_from={start / 'last.pt'}")
+    assert rc == 2 and "give one of them" in err, err
+
+
 def test_resume_auto_for_a_start_killed_before_its_first_checkpoint(tmp_path, cli):
     """No last.pt: a fresh run, and the killed start's scalars are not appended to."""
     run = tmp_path / "job"

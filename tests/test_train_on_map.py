@@ -85,6 +85,29 @@ def test_init_from_without_a_network_override_takes_the_checkpoints_network(tmp_
         torch.testing.assert_close(tuned["policy"][k], v, atol=1e-9, rtol=0)
 
 
+def test_a_chosen_network_is_kept_and_old_checkpoints_adopt_what_they_store(tmp_path):
+    """A network chosen through a group in Python (no command-line overrides to see) is not
+    replaced by the checkpoint's; a checkpoint whose stored network lacks a setting of today's
+    NetworkSpec (an older one) or has one it does not know gives what it stores and the
+    default for the rest."""
+    from afst_rl.checkpoint import save_checkpoint
+    from afst_rl.training.cli import adopt_init_network, compose_train, config_from_hydra
+
+    old = tmp_path / "old.pt"
+    network = {"channels": [4, 4], "hidden": 16, "goal_hidden": 8, "retired_setting": 3}
+    save_checkpoint(
+        old, {"policy": {}, "arch": {}, "config": {"method": "afst", "network": network}}
+    )
+    mid = config_from_hydra(compose_train(["network=mid", f"init_from={old}"]))
+    assert (mid.network.channels, mid.network.hidden) == ((32, 64, 64), 256)
+    d = {"init_from": str(old), "network": {"channels": [8, 16, 16], "hidden": 128}}
+    d["network"].update(goal_hidden=64, map_size=48, trail=False, kernels=None, stride=2)
+    d["network"].update(pool=1, map_hidden=0, hidden_layers=1, goal_frames=1)
+    adopt_init_network(d)
+    assert d["network"]["channels"] == [4, 4] and d["network"]["hidden"] == 16
+    assert d["network"]["goal_frames"] == 1 and "retired_setting" not in d["network"]
+
+
 def test_tasks_file_on_a_map(own_map, tmp_path, cli):
     env = make_scenario("from_map", map=str(own_map)).episode(0, 0)
     tasks = tmp_path / "tasks.csv"
@@ -104,7 +127,10 @@ def test_tasks_file_on_a_map(own_map, tmp_path, cli):
         (["scenario=from_map", "map=no/such.yaml"], "map YAML not found"),
         (["map=x.yaml"], "read by scenario=from_map only"),
         (["init_from=no/such.pt"], "checkpoint not found"),
-        (["network.hidden=32", "init_from=ROOT/checkpoints/afst.pt"], "checkpoint, 32 here"),
+        (
+            ["network.hidden=32", "init_from=ROOT/checkpoints/reproduce/afst.pt"],
+            "network.hidden: 128 in the",
+        ),
     ],
 )
 def test_bad_map_or_init_from_is_refused_before_anything_is_written(tmp_path, cli, args, message):

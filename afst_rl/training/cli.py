@@ -250,13 +250,23 @@ def config_from_hydra(
 def adopt_init_network(d: dict) -> None:
     """``init_from=CHECKPOINT`` without a ``network``/``network.*`` override: the run takes
     the checkpoint's network settings (its weights only fit that architecture), in place in the
-    config dict ``d``, and says which changed. With a network override nothing is adopted, and a
-    network that does not fit is refused by :func:`afst_rl.training.run.init_checkpoint`."""
+    config dict ``d``, and says which changed. Only a run whose network is the default one
+    adopts: one that chose a network, on the command line or through a config group (an
+    ``+experiment=`` bundle, ``network=mid`` composed in Python), keeps it, and a network that
+    does not fit is refused by :func:`afst_rl.training.run.init_checkpoint`."""
+    from dataclasses import asdict
+
     from afst_rl.checkpoint import load_checkpoint
+    from afst_rl.modules import NetworkSpec
     from afst_rl.training.run import flat_settings
 
-    saved = (load_checkpoint(d["init_from"]).get("config") or {}).get("network")
-    if not isinstance(saved, dict) or not isinstance(d.get("network"), dict):
+    if not isinstance(d.get("network"), dict):
+        return
+    if flat_settings(d["network"]) != flat_settings(asdict(NetworkSpec())):
+        return  # a network was chosen
+    config = load_checkpoint(d["init_from"]).get("config")
+    saved = config.get("network") if isinstance(config, dict) else None
+    if not isinstance(saved, dict):
         return
     mine, theirs = flat_settings(d["network"]), flat_settings(saved)
     changed = {k: v for k, v in theirs.items() if k in mine and mine[k] != v}
@@ -389,7 +399,8 @@ def main(argv: list[str] | None = None) -> int:
                     init_checkpoint(tc)
                 _save_hydra_files(cfg, hydra_cfg, run_dir, subdir)
             else:
-                if cfg.get("init_from") and "init_from" in _override_keys(task):
+                started_from = cfg.get("init_from") and "init_from" in _override_keys(task)
+                if started_from and cfg.resume != AUTO:
                     raise ValueError(
                         "resume= continues a run and init_from= starts a new one from a "
                         "checkpoint's weights; give one of them"
@@ -407,6 +418,18 @@ def main(argv: list[str] | None = None) -> int:
                     )
                 changes = explicit_settings(cfg, task, hydra_cfg.runtime.choices)
                 tc, saved, counters, changes = resumed_config(resume, changes, run_dir, task)
+                if started_from:  # resume=auto: a rerun of a fork's command continues it
+                    if saved.get("init_from") != cfg.init_from:
+                        raise ValueError(
+                            f"resume=auto: the run in {run_dir} started from "
+                            f"init_from={saved.get('init_from')}, not {cfg.init_from}; give "
+                            "another hydra.run.dir for a new run"
+                        )
+                    print(
+                        f"afst-train: resume=auto: continuing {resume}, which started from "
+                        f"init_from={cfg.init_from} (not loaded again)",
+                        flush=True,
+                    )
                 if not (Path(run_dir) / str(subdir or ".hydra")).exists():
                     _save_hydra_files(cfg, hydra_cfg, run_dir, subdir)  # a fork's new folder
                 done = stop_reason(tc, counters)
