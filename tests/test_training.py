@@ -527,10 +527,10 @@ def test_missing_or_foreign_checkpoint(tmp_path):
 
 # ------------------------------------------------------------------------------ eval CLI
 SHIPPED_AFST = Path(__file__).parents[1] / "checkpoints" / "afst.pt"
-# Test episodes 0-7 of seed 100003 where the shipped AFST policy succeeds in some and fails in
-# others (sparse: 4 arrivals, a collision, 3 timeouts; dense: 6 arrivals, 2 collisions), so a
-# success rate of 0 or 1 cannot pass for the right one.
-EVAL_SEED, EVAL_EPISODES = 100003, 8
+# Test episodes 0-7 of seed 100006 where the shipped AFST policy succeeds in some and fails in
+# others (sparse and dense: 7 arrivals and a collision each; the first seed from 100003 with
+# both mixed), so a success rate of 0 or 1 cannot pass for the right one.
+EVAL_SEED, EVAL_EPISODES = 100006, 8
 
 
 def test_eval_cli_learned_method(tmp_path, monkeypatch, capsys):
