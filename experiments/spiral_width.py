@@ -107,6 +107,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--widths", type=float, nargs="+", default=list(WIDTHS), help="[m]")
     p.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
     p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--afst", default=METHODS["afst"], help="the AFST checkpoint")
     p.add_argument("--seed", type=int, default=10_000, help="validation stream")
     p.add_argument(
         "--threads",
@@ -119,7 +120,8 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     configure_threads(a.threads, who="spiral_width")
     command = "python experiments/spiral_width.py " + " ".join(argv)
-    rows = sweep({m: METHODS[m] for m in a.methods}, a.widths, a.episodes, a.seed)
+    checkpoints = {**METHODS, "afst": a.afst}
+    rows = sweep({m: checkpoints[m] for m in a.methods}, a.widths, a.episodes, a.seed)
     for path in write(rows, Path(a.out), command.strip()):
         print("wrote", path)
 
