@@ -18,11 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from afst_rl.checkpoint import load_checkpoint
+from afst_rl.checkpoint import load_checkpoint, write_text_atomic
 from afst_rl.evaluation.cli import compose_eval, evaluate_method
 from afst_rl.evaluation.policies import policy_name
 from afst_rl.evaluation.tables import read_csv, write_csv
 from afst_rl.figures import pyplot, save_figure
+from afst_rl.training.run import SNAPSHOTS, run_snapshots
 from afst_rl.world import PAPER_SCENARIOS
 
 SCENARIOS = (*PAPER_SCENARIOS, "spiral_narrow")
@@ -107,10 +108,10 @@ def main() -> None:
     a = p.parse_args()
     if a.last < 1:
         p.error(f"--last {a.last}: the closing mean needs at least 1 snapshot")
-    snapshots = sorted((a.run / "snapshots").glob("epoch_*.pt"))
+    snapshots = [path for _, path in run_snapshots(a.run)]
     if not snapshots:
         p.error(
-            f"no snapshots in {a.run / 'snapshots'}: train (or resume) the run with "
+            f"no snapshots in {a.run / SNAPSHOTS}: train (or resume) the run with "
             "snapshot_every=N to keep one every N epochs"
         )
     out = a.out or a.run / "snapshot_eval"
@@ -124,7 +125,7 @@ def main() -> None:
     names = [path.stem for path in snapshots]
     table = markdown(names, decisions, rates, a.last, a.episodes, a.seed)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "snapshots.md").write_text(table)
+    write_text_atomic(out / "snapshots.md", table)
     print(table)
     print(plot(decisions, rates, f"snapshots of {a.run.name}", out / "snapshots.png"))
 

@@ -260,16 +260,14 @@ def adopt_init_network(d: dict) -> None:
     from afst_rl.modules import NetworkSpec
     from afst_rl.training.run import flat_settings
 
-    if not isinstance(d.get("network"), dict):
-        return
-    if flat_settings(d["network"]) != flat_settings(asdict(NetworkSpec())):
+    mine = flat_settings(d["network"])
+    if mine != flat_settings(asdict(NetworkSpec())):
         return  # a network was chosen
     config = load_checkpoint(d["init_from"]).get("config")
     saved = config.get("network") if isinstance(config, dict) else None
     if not isinstance(saved, dict):
         return
-    mine, theirs = flat_settings(d["network"]), flat_settings(saved)
-    changed = {k: v for k, v in theirs.items() if k in mine and mine[k] != v}
+    changed = {k: v for k, v in flat_settings(saved).items() if k in mine and mine[k] != v}
     if changed:
         d["network"].update({k: v for k, v in saved.items() if k in d["network"]})
         print(

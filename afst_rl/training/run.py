@@ -237,7 +237,7 @@ def start_run(cfg: TrainConfig) -> Path:
         init_checkpoint(cfg)  # refused before anything is written
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    strays = remove_stray_temporaries(run_dir) + remove_stray_temporaries(run_dir / "snapshots")
+    strays = remove_stray_temporaries(run_dir) + remove_stray_temporaries(run_dir / SNAPSHOTS)
     for stray in strays:
         print(f"afst-train: removed {stray}, left by a save that was interrupted", flush=True)
     if not cfg.resume:
@@ -423,8 +423,7 @@ def prepare_resume(cfg: TrainConfig) -> dict:
 
 def later_snapshots(run_dir: str | Path, epoch: int) -> list[Path]:
     """The snapshots (``snapshot_every``) in ``run_dir`` of epochs after ``epoch``."""
-    found = sorted((Path(run_dir) / "snapshots").glob("epoch_*.pt"))
-    return [p for p in found if p.stem[6:].isdigit() and int(p.stem[6:]) > epoch]
+    return [path for e, path in run_snapshots(run_dir) if e > epoch]
 
 
 def progress_bar(cfg: TrainConfig, counters: dict) -> tqdm:
@@ -532,9 +531,22 @@ def end_epoch(
     return False
 
 
+SNAPSHOTS = "snapshots"  # the run folder's subfolder of snapshot_every's checkpoints
+
+
 def snapshot_name(epoch: int) -> str:
     """The run-folder path of the snapshot after ``epoch`` (``snapshot_every``)."""
-    return f"snapshots/epoch_{epoch:05d}.pt"
+    return f"{SNAPSHOTS}/epoch_{epoch:05d}.pt"
+
+
+def run_snapshots(run_dir: str | Path) -> list[tuple[int, Path]]:
+    """(epoch, path) of the snapshots (:func:`snapshot_name`) in ``run_dir``, by epoch."""
+    found = []
+    for path in (Path(run_dir) / SNAPSHOTS).glob("epoch_*.pt"):
+        epoch = path.stem.removeprefix("epoch_")
+        if epoch.isdigit():
+            found.append((int(epoch), path))
+    return sorted(found)
 
 
 def asdict_summary(summary: EvalSummary) -> dict:
