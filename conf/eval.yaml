@@ -25,7 +25,7 @@ resolution: 0.05  # [m/px] for a plain image map
 start: null
 goal: null
 tasks: null
-threads: 1  # torch threads (0 = all cores, faster; 1 gives the same table on any core count, docs/commands.md)
+threads: 1  # torch threads (0 = all cores; 1 gives the same table on any core count, docs/commands.md)
 crowd: null  # moving people per robot: null (the scenario's own: 8 in dynamic, none elsewhere), a count, or {count: 8, radius: [0.2, 0.3], speed: [0.3, 1.2]}
 dwa: {}  # DWA's settings: afst_rl.baselines.dwa.DWAConfig (its defaults); override as dwa.predict_time=2.0
 backend: sim  # sim: the simulator's own observation and steps (Table II); robot: the closed loop a robot runs (docs/robot.md)
