@@ -187,6 +187,9 @@ def train() -> None:
 
 
 def evaluate() -> None:
+    from afst_rl import kernel_pin
+
+    kernel_pin.pin()  # before torch loads: the same episodes on every CPU (kernel_pin.py)
     from afst_rl.evaluation.cli import main
 
     sys.exit(main())

@@ -17,7 +17,7 @@ max_sim_time: null  # also time out after this much simulated time [s] (null: no
 seed: 100000  # test stream; training uses 1000 * seed + worker, validation 10000
 num_envs: 100  # robots evaluated in one batch
 sample: false  # true: sample actions instead of the policy mean
-precision: fp32  # fp32 | bf16: the policy network in bf16 autocast (whatever the checkpoint trained in)
+precision: fp64  # fp64: float64 forward, float32 actions, the same episodes on every CPU (docs/reproducibility.md); fp32 | bf16 (autocast): faster, the episodes depend on the CPU's kernels
 figures: 3  # trajectory figures per scenario (first episodes)
 output_dir: outputs/eval/${label}
 map: null

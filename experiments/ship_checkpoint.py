@@ -20,6 +20,7 @@ from pathlib import Path
 
 from hydra.errors import HydraException
 
+from afst_rl import kernel_pin
 from afst_rl.checkpoint import load_checkpoint, save_checkpoint, weights_only
 from afst_rl.evaluation.cli import check_eval_settings, compose_eval, evaluate_method
 from afst_rl.evaluation.curves import training_log
@@ -57,12 +58,23 @@ def main() -> None:
         "--no-eval", action="store_true", help="skip the evaluation (keep the shipped one)"
     )
     p.add_argument(
+        "--eval-only",
+        action="store_true",
+        help="evaluate the shipped checkpoints/<name>.pt again and rewrite only its .eval.md / "
+        ".eval.csv (source names the run it came from; nothing else is written)",
+    )
+    p.add_argument(
         "--weights-only",
         action="store_true",
         help="ship without the optimisers' states (a third of the size; init_from= still works, "
         "resume= does not)",
     )
     a = p.parse_args()
+    kernel_pin.ensure_pinned()  # the table every CPU gives (afst_rl/kernel_pin.py)
+    import torch  # after afst_rl, which chooses libgomp's wait policy before torch loads
+
+    if a.eval_only and a.no_eval:
+        p.error("--eval-only and --no-eval exclude each other")
     label = Path(a.name).name  # reproduce/afst-elu is labelled afst-elu in its tables
     ckpt = load_checkpoint(a.source)
     out = ROOT / "checkpoints"
@@ -82,14 +94,17 @@ def main() -> None:
         check_eval_settings(eval_cfg)
     except (ValueError, HydraException) as err:
         p.error(f"name {a.name!r}: {err}")
-    payload = weights_only(ckpt) if a.weights_only else ckpt
-    save_checkpoint(out / f"{a.name}.pt", {k: v for k, v in payload.items() if k != "version"})
-    (out / f"{a.name}.config.json").write_text(json.dumps(ckpt["config"], indent=2) + "\n")
-    log = training_log(Path(a.source).parent)
-    if log:
-        lines = "".join(json.dumps(row) + "\n" for row in log)
-        (out / f"{a.name}.train.jsonl").write_text(lines)
-        print(f"wrote {out / f'{a.name}.train.jsonl'}: {len(log)} logged steps")
+    if a.eval_only:
+        ckpt = load_checkpoint(out / f"{a.name}.pt")  # what is shipped is what is evaluated
+    else:
+        payload = weights_only(ckpt) if a.weights_only else ckpt
+        save_checkpoint(out / f"{a.name}.pt", {k: v for k, v in payload.items() if k != "version"})
+        (out / f"{a.name}.config.json").write_text(json.dumps(ckpt["config"], indent=2) + "\n")
+        log = training_log(Path(a.source).parent)
+        if log:
+            lines = "".join(json.dumps(row) + "\n" for row in log)
+            (out / f"{a.name}.train.jsonl").write_text(lines)
+            print(f"wrote {out / f'{a.name}.train.jsonl'}: {len(log)} logged steps")
     if a.no_eval:
         return
     rows = evaluate_method(eval_cfg)
@@ -111,7 +126,9 @@ def main() -> None:
         f"# {a.name}: evaluation of `{a.name}.pt`\n\n"
         f"Trained for {c['epoch']} epochs, {c['frames']} decisions, {c['wall_time'] / 60:.0f} min of wall time "
         f"(2-core CPU, shared with other jobs). Evaluated on {a.episodes} fixed episodes per scenario "
-        f"(seed 100000, Mode1, deterministic policy mean):\n\n"
+        f"(seed 100000, Mode1, deterministic policy mean; policy forward "
+        f"{eval_cfg.precision}, ATen kernels {torch.backends.cpu.get_cpu_capability()}: "
+        f"{'the same table on every x86-64 CPU, docs/reproducibility.md' if eval_cfg.precision == 'fp64' else 'this CPU'}):\n\n"
         f"    .venv/bin/afst-eval method={method} checkpoint=checkpoints/{a.name}.pt label={label} scenarios=[{scenarios}] episodes={a.episodes}\n\n"
     )
     table = markdown_table(rows, average_over=paper_average(rows)) + average_note(rows)

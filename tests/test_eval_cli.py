@@ -1,11 +1,15 @@
 """afst-eval end to end with the DWA baseline (no checkpoint needed): tables, tasks, errors."""
 
 import csv
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 import afst_rl
+from afst_rl import kernel_pin
 from afst_rl.evaluation.cli import main as eval_main
 
 MAPS = Path(afst_rl.__file__).parent / "assets" / "maps"
@@ -121,7 +125,7 @@ def test_from_map_tasks_csv(tmp_path):
         (["method=dwa", "sample=no"], "sample must be true or false, got 'no'"),
         (["method=dwa", "sample='false'"], "sample must be true or false, got 'false'"),
         (["method=dwa", "sample=1"], "sample must be true or false, got 1"),
-        (["method=dwa", "precision=fp16"], "precision must be one of ('fp32', 'bf16')"),
+        (["method=dwa", "precision=fp16"], "precision must be one of ('fp32', 'bf16', 'fp64')"),
         (["method=dwa", "label=''"], "label must be a non-empty name"),
         (["method=dwa", "label=a|b"], "label must be a non-empty name without '|'"),
         (["method=dwa", "label=7"], "label must be a non-empty name"),
@@ -173,12 +177,20 @@ def test_crowd_reaches_the_env(tmp_path, monkeypatch, backend):
 
 
 def test_the_shipped_afst_evaluation_is_reproduced(tmp_path):
-    """afst-eval of checkpoints/afst.pt on sparse and dense (500 test episodes each) gives the
-    shipped checkpoints/afst.eval.csv, recorded when the policy shipped (before the moving
-    people, the robot loop and the new spiral existed): every column but the wall-clock
-    planning time, to the last digit. The simulator without people is the one it was."""
-    args = ["scenarios=[sparse,dense]", "episodes=500", "threads=1", "figures=0"]
-    assert eval_main([*args, f"output_dir={tmp_path}"]) == 0
+    """afst-eval of checkpoints/afst.pt on sparse and dense (500 test episodes each), run as a
+    user runs it (the console entry, in a fresh process that pins ATen's kernels before torch
+    loads), gives the shipped checkpoints/afst.eval.csv: every column but the wall-clock
+    planning time, to the last digit, on any x86-64 CPU with AVX2 (its fp64 policy forward
+    and the AVX2 kernels: docs/reproducibility.md). The simulator without people is the one
+    it was."""
+    env = {k: v for k, v in os.environ.items() if k != kernel_pin.VARIABLE}  # the entry's pin
+    args = ["scenarios=[sparse,dense]", "episodes=500", "figures=0", f"output_dir={tmp_path}"]
+    entry = "import sys; from afst_rl.cli import evaluate; sys.argv[0] = 'afst-eval'; evaluate()"
+    done = subprocess.run(
+        [sys.executable, "-c", entry, *args], env=env, capture_output=True, text=True, timeout=900
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "policy forward fp64: episodes do not depend on the CPU" in done.stderr
     shipped = {r["scenario"]: r for r in _rows(ROOT / "checkpoints" / "afst.eval.csv")}
     for row in _rows(tmp_path / "results.csv"):
         expected = shipped[row["scenario"]]

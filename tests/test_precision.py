@@ -238,6 +238,9 @@ def test_bad_precision_is_refused_naming_the_key(tmp_path, cli):
     rc, _, err = cli(*TINY_ARGS, "precision=half", f"hydra.run.dir={tmp_path / 'r'}")
     assert rc == 2 and "precision must be one of ('fp32', 'bf16'), got 'half'" in err
     assert not (tmp_path / "r" / "config.json").exists()
+    # fp64 is evaluation's: training refuses it by name (an optimiser needs float32 weights)
+    rc, _, err = cli(*TINY_ARGS, "precision=fp64", f"hydra.run.dir={tmp_path / 'r'}")
+    assert rc == 2 and "precision must be one of ('fp32', 'bf16'), got 'fp64'" in err
 
 
 def test_bf16_falls_back_to_fp32_with_one_line_on_a_cpu_without_it(monkeypatch, capsys):

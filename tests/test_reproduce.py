@@ -46,7 +46,10 @@ from afst_rl.training.train import train
 
 SCRIPT = Path(__file__).resolve().parents[1] / "experiments" / "reproduce.py"
 PPO_ONLY = set(PPOConfig.__dataclass_fields__) - set(DQNConfig.__dataclass_fields__)
-SDDQN_ARGS = [a for a in TINY_ARGS if a.split("=")[0] not in PPO_ONLY] + ["replay_size=1024"]
+SDDQN_ARGS = [a for a in TINY_ARGS if a.split("=")[0] not in PPO_ONLY] + [
+    "replay_size=1024",
+    "batch_size=16",  # updates from the first 64 decisions on (4 x batch_size)
+]
 
 
 @pytest.fixture(scope="module")

@@ -119,6 +119,7 @@ def test_every_setting_a_resume_accepts_reaches_the_resumed_config(tmp_path, alg
     base = tiny_config(run, total_frames=64).to_dict()
     if algorithm == "dqn":
         base = {**base, "method": "sddqn", "algorithm": "dqn", "action": {"kind": "discrete"}}
+        base.update(total_frames=4096, batch_size=16)  # a budget that reaches an update
     saved = cls.from_dict(base)
     from afst_rl.checkpoint import save_checkpoint
     from afst_rl.training.run import new_counters, run_record

@@ -1,6 +1,7 @@
 """SDDQN: discrete action table, semi-Markov double-DQN target, and the training entry point."""
 
 import itertools
+import math
 
 import pytest
 import torch
@@ -111,6 +112,12 @@ def test_sddqn_trains_through_the_cli(tmp_path):
     ckpt = torch.load(tmp_path / "last.pt", weights_only=True)
     assert ckpt["counters"]["frames"] == 256
     assert ckpt["config"]["method"] == "sddqn"
+    # it learned: a finite loss from the first batch on (the buffer holds 4 x 16 = 64 after
+    # one epoch), and Adam has taken 4 epochs x 2 updates steps (its own step count)
+    losses = [float(x.split(",")[1]) for x in (tmp_path / "logs/train/scalars/loss.csv").open()]
+    assert len(losses) == 4 and all(math.isfinite(x) for x in losses)
+    steps = {int(v["step"]) for v in ckpt["q_opt"]["state"].values()}
+    assert steps == {8}
     from afst_rl.evaluation.policies import make_policy
 
     loaded = make_policy("sddqn", str(tmp_path / "last.pt"))
@@ -157,3 +164,18 @@ def test_sddqn_resume_restores_the_target_network_and_the_optimizer(tmp_path, cl
     torch.save(after, tmp_path / "last.pt")
     rc, _, err = cli(f"resume={tmp_path / 'last.pt'}", "total_frames=384")
     assert rc != 0 and "target network's entries differ from its Q network's" in err, err
+
+
+@pytest.mark.parametrize(
+    "args, key",
+    [
+        (["replay_size=100", "batch_size=64"], "replay_size=100 is below 4 x batch_size = 256"),
+        (["total_frames=128", "batch_size=64"], "total_frames=128 is below 4 x batch_size = 256"),
+    ],
+)
+def test_settings_that_would_never_update_are_refused_by_name(tmp_path, cli, args, key):
+    """A run whose replay buffer (or whole budget) is smaller than the transitions collected
+    before the first update would train to the end without one gradient step."""
+    rc, _, err = cli("method=sddqn", *args, f"hydra.run.dir={tmp_path / 'r'}")
+    assert rc == 2 and key in err and "no gradient step would ever run" in err
+    assert not (tmp_path / "r" / "config.json").exists()

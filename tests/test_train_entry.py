@@ -139,3 +139,34 @@ def test_preset_cpu_on_resume_sets_the_paper_presets_keys_to_the_defaults():
         compose("preset=paper"), ["preset=paper"], {"preset": "paper"}
     )
     assert paper_changes == paper
+
+
+@pytest.mark.parametrize(
+    "args, shows",
+    [
+        (["network=authors", "--cfg", "job"], "channels:\n  - 64\n  - 128\n  - 256"),
+        (["--cfg", "job", "network=authors"], "channels:\n  - 64\n  - 128\n  - 256"),
+        (["network=authors", "--info"], "Installed Hydra Plugins"),
+        (["--info"], "Installed Hydra Plugins"),
+        (["network=authors", "--help"], "== Configuration groups =="),
+        (["--cfg", "job"], "method: afst"),
+    ],
+)
+def test_hydra_flags_work_after_overrides_as_in_any_hydra_app(tmp_path, args, shows):
+    """afst-train adds overrides of its own (hydra.output_subdir=null); placed after a flag
+    they were read as its value (--info: invalid choice) or refused (--cfg job: unrecognized
+    arguments)."""
+    import subprocess
+    import sys
+
+    entry = "import sys; from afst_rl.cli import train; sys.argv[0] = 'afst-train'; train()"
+    done = subprocess.run(
+        [sys.executable, "-c", entry, *args],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr[-1500:]
+    assert shows in done.stdout
+    assert not list(tmp_path.iterdir())  # shows, runs nothing, writes nothing

@@ -134,7 +134,7 @@ def check_eval_settings(cfg) -> None:
         or not (math.isfinite(resolution) and resolution > 0)
     ):
         raise ValueError(f"resolution must be a positive number of m/px, got {resolution!r}")
-    check_precision(str(cfg.get("precision", "fp32")))
+    check_precision(str(cfg.get("precision", "fp64")))
     from afst_rl.envs.navigation import COLLISION_CHECKS
 
     if cfg.get("collision_check", "arc") not in COLLISION_CHECKS:
@@ -159,6 +159,7 @@ def evaluate_method(
     ``scenarios=[sparse,nosuch]`` fails at once rather than after sparse's episodes."""
     from tqdm import tqdm
 
+    from afst_rl import kernel_pin
     from afst_rl.cpu import configure_threads
     from afst_rl.envs import NavigationEnv
     from afst_rl.episodes import episode_row, outcome_text, run_episodes
@@ -174,11 +175,12 @@ def evaluate_method(
     scenarios = [_scenario(str(name), cfg) for name in names]
     configure_threads(int(cfg.get("threads") or 0), who="afst-eval")
     name = str(cfg.get("label") or cfg.method)  # the name in the rows, bars and titles
+    precision = resolve_precision(str(cfg.get("precision", "fp64")), who="afst-eval")
+    print(f"afst-eval: {kernel_pin.describe(precision)}", file=sys.stderr, flush=True)
     if cfg.get("backend", "sim") == "robot":
         from afst_rl.evaluation.robot import evaluate_robot
 
         return evaluate_robot(cfg, scenarios, name, figures, episodes)
-    precision = resolve_precision(str(cfg.get("precision", "fp32")), who="afst-eval")
     loaded = make_policy(
         str(cfg.method), cfg.checkpoint, precision=precision, **dict(cfg.get("dwa") or {})
     )

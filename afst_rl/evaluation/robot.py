@@ -24,7 +24,7 @@ ROBOT_METRICS = (
 def robot_settings(cfg) -> RobotConfig:
     """The RobotConfig of an afst-eval config (``robot.*``, ``mode``, ``max_sim_time``,
     ``max_decisions``); a ValueError naming the bad setting otherwise. The robot backend runs
-    the deterministic policy in fp32 only."""
+    the deterministic policy in fp32 or fp64."""
     from omegaconf import OmegaConf
 
     if str(cfg.method) not in ROBOT_METHODS:
@@ -34,8 +34,11 @@ def robot_settings(cfg) -> RobotConfig:
         )
     if cfg.get("sample", False):
         raise ValueError("backend=robot runs the policy mean (as a robot does): set sample=false")
-    if str(cfg.get("precision", "fp32")) != "fp32":
-        raise ValueError("backend=robot runs the Planner's fp32 network: set precision=fp32")
+    if str(cfg.get("precision", "fp64")) not in ("fp32", "fp64"):
+        raise ValueError(
+            "backend=robot runs the Planner's network in fp32 (a robot's) or fp64 (the same "
+            f"decisions on every CPU), not precision={cfg.get('precision')}"
+        )
     settings = OmegaConf.to_container(cfg.get("robot") or {}, resolve=True)
     return robot_config(settings, str(cfg.mode), cfg.get("max_sim_time"), cfg.get("max_decisions"))
 
@@ -62,7 +65,11 @@ def evaluate_robot(
     config = robot_settings(cfg)
     checkpoint = None if str(cfg.method) == "dwa" else cfg.checkpoint
     make = make_controllers(
-        str(cfg.method), checkpoint, DWAConfig(**dict(cfg.get("dwa") or {})), laser=config.laser
+        str(cfg.method),
+        checkpoint,
+        DWAConfig(**dict(cfg.get("dwa") or {})),
+        laser=config.laser,
+        precision=str(cfg.get("precision", "fp64")),
     )
     out_dir = Path(str(cfg.output_dir))
     rows = []

@@ -137,7 +137,9 @@ class NavigationNet(nn.Module):
     Precision: ``precision = "bf16"`` (:func:`afst_rl.modules.precision.set_precision`) runs
     everything up to the head under ``torch.autocast("cpu", torch.bfloat16)`` (oneDNN's AMX /
     AVX-512 BF16 kernels); the head is a float32 linear layer over the float32-cast hidden
-    features, so the output (action mean, value, Q) is float32 and not rounded to bf16. The
+    features, so the output (action mean, value, Q) is float32 and not rounded to bf16.
+    ``precision = "fp64"`` (evaluation) runs every layer on float64 inputs and weights and
+    rounds the output to float32: the same output whichever CPU kernels ran. The
     weights (the optimiser's master copy) stay float32 either way. The attribute is not part of
     the state dict: a network built from a checkpoint runs in float32 unless asked.
     """
@@ -183,6 +185,10 @@ class NavigationNet(nn.Module):
         [B, 3, 3] (network.goal_frames > 1) observations, in :func:`observation_keys` order
         (a network that reads neither ignores one passed, as before goal_frames)."""
         batch = local_map.shape[:-3]
+        exact = self.precision == "fp64"
+        if exact:
+            local_map, goal = local_map.double(), goal.double()
+            extra = tuple(e.double() for e in extra)
         m = local_map.reshape(-1, *local_map.shape[-3:]).contiguous(
             memory_format=torch.channels_last
         )
@@ -202,7 +208,7 @@ class NavigationNet(nn.Module):
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.precision == "bf16"):
             z = torch.cat([self.cnn(m), self.goal_mlp(g)], dim=-1)
             h = self.fuse(z)
-        return self.head(h.float()).reshape(*batch, -1)
+        return self.head(h if exact else h.float()).float().reshape(*batch, -1)
 
 
 def make_actor(

@@ -1,5 +1,13 @@
-"""Numeric precision of the networks: float32, or bfloat16 mixed precision on CPUs with AMX /
-AVX-512 BF16 (oneDNN runs bf16 convolutions and matrix products on them).
+"""Numeric precision of the networks: float32, bfloat16 mixed precision on CPUs with AMX /
+AVX-512 BF16 (oneDNN runs bf16 convolutions and matrix products on them), or, for evaluation,
+a float64 forward whose outputs are rounded to float32.
+
+Why fp64 for evaluation: BLAS and oneDNN pick their kernels by CPU (AVX-512 on one machine,
+AVX2 on another) and each sums in its own order, so a float32 forward differs by about 1e-7
+between CPUs, and a closed loop turns that into another trajectory (docs/reproducibility.md).
+In float64 the same differences are about 1e-16, and rounding the result to float32 hides them
+except when a value lies within that distance of a rounding boundary (about 1 in 1e8 values):
+the actions, and so the episodes, are the same whichever kernels ran.
 
 Mixed precision here means: the networks' layers up to the head run under
 ``torch.autocast("cpu", dtype=torch.bfloat16)``; their weights (the optimisers' master copy and
@@ -17,7 +25,9 @@ from torch import nn
 
 from afst_rl.modules.networks import NavigationNet
 
-PRECISIONS = ("fp32", "bf16")
+PRECISIONS = ("fp32", "bf16")  # training
+# evaluation also runs the float64 forward (float32 actions): the same episodes on every CPU
+EVAL_PRECISIONS = (*PRECISIONS, "fp64")
 
 
 @functools.cache
@@ -28,10 +38,10 @@ def bf16_supported() -> bool:
     )
 
 
-def check_precision(precision: str) -> str:
-    """``precision`` itself, or ValueError naming the valid choices."""
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+def check_precision(precision: str, choices: tuple[str, ...] = EVAL_PRECISIONS) -> str:
+    """``precision`` itself, or ValueError naming the valid ``choices``."""
+    if precision not in choices:
+        raise ValueError(f"precision must be one of {choices}, got {precision!r}")
     return precision
 
 
@@ -51,11 +61,14 @@ def resolve_precision(precision: str, who: str = "afst_rl") -> str:
 
 
 def set_precision(module: nn.Module, precision: str) -> nn.Module:
-    """Run every :class:`NavigationNet` inside ``module`` in ``precision``; returns ``module``."""
+    """Run every :class:`NavigationNet` inside ``module`` in ``precision``; returns ``module``.
+    "fp64" turns those networks' weights to float64 (for evaluation: an optimiser holding the
+    float32 weights would no longer see them); the others keep or restore float32."""
     check_precision(precision)
     for m in module.modules():
         if isinstance(m, NavigationNet):
             m.precision = precision
+            m.to(torch.float64 if precision == "fp64" else torch.float32)
     return module
 
 

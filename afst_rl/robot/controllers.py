@@ -154,6 +154,7 @@ def make_controllers(
     dwa: DWAConfig | None = None,
     planner_kwargs: dict | None = None,
     laser: LaserSpec | None = None,
+    precision: str = "fp32",
 ) -> Callable[[], Controller]:
     """A factory of fresh controllers (one per robot) for ``method``; the network and the
     scan front end are loaded once and shared (they hold no per-robot state).
@@ -164,7 +165,12 @@ def make_controllers(
             (n_beams, fov, laser_range, robot_radius), defaults the simulator's.
         laser: the robot's laser, checked against what the Planner needs (its field of view
             and range); a ValueError naming ``robot.laser`` otherwise.
+        precision: "fp32" (a robot's) or "fp64" (afst-eval's, the same decisions on every
+            CPU: :mod:`afst_rl.modules.precision`) for the learned network.
     """
+    from afst_rl.modules.precision import check_precision, set_precision
+
+    check_precision(precision, ("fp32", "fp64"))
     kwargs = dict(planner_kwargs or {})
     if method not in ROBOT_METHODS:
         raise ValueError(
@@ -186,11 +192,11 @@ def make_controllers(
         )
     if method == "go_dwa":
         net, action = load_actor_mean(checkpoint, ("subgoal",))
-        planner = Planner(net, **kwargs)
+        planner = Planner(set_precision(net, precision), **kwargs)
         return lambda: GoDWAController(
             planner, dwa, steps=action.subgoal_steps, max_radius=action.subgoal_radius
         )
-    planner = Planner(load_decision_net(checkpoint), **kwargs)
+    planner = Planner(set_precision(load_decision_net(checkpoint), precision), **kwargs)
     return lambda: LearnedController(planner)
 
 

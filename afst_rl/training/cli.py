@@ -290,20 +290,22 @@ def compose_train(overrides: Sequence[str] = ()):
 
 
 def _resume_arguments(args: list[str]) -> list[str]:
-    """``resume=RUN/ckpt.pt`` without ``hydra.run.dir``: run Hydra's job in the checkpoint's run
-    folder (the one holding its config.json), writing no new .hydra/ there."""
+    """The overrides to add for ``resume=RUN/ckpt.pt`` without ``hydra.run.dir``: run Hydra's
+    job in the checkpoint's run folder (the one holding its config.json), writing no new
+    .hydra/ there (none otherwise)."""
     resume = _override_value(args, "resume") or ""
     folder = Path(resume).parent
     if resume in ("", AUTO) or _override_value(args, "hydra.run.dir") is not None:
-        return args
+        return []
     if not (folder / "config.json").is_file():
-        return args  # not a run folder: config_from_hydra says so
-    return [*args, f"hydra.run.dir='{folder}'", "hydra.output_subdir=null"]
+        return []  # not a run folder: config_from_hydra says so
+    return [f"hydra.run.dir='{folder}'", "hydra.output_subdir=null"]
 
 
 def _own_hydra_subdir(args: list[str]) -> tuple[list[str], str | None]:
-    """(args with ``hydra.output_subdir=null``, the subfolder Hydra would have written its
-    config.yaml / hydra.yaml / overrides.yaml to: ".hydra", the command line's, or None).
+    """(args without ``hydra.output_subdir``, the subfolder Hydra would have written its
+    config.yaml / hydra.yaml / overrides.yaml to: ".hydra", the command line's, or None);
+    afst-train then runs Hydra with ``hydra.output_subdir=null``.
 
     afst-train writes those files itself once the run's checks pass, so a refused run leaves
     the folder it was refused for as it was (Hydra writes them before the task starts)."""
@@ -317,7 +319,16 @@ def _own_hydra_subdir(args: list[str]) -> tuple[list[str], str | None]:
         for a in args
         if a.startswith("-") or "=" not in a or _override_name(a) != "hydra.output_subdir"
     ]
-    return [*kept, "hydra.output_subdir=null"], subdir or None
+    return kept, subdir or None
+
+
+def _hydra_command_line(user: list[str], extra: list[str]) -> list[str]:
+    """The user's arguments with afst-train's own overrides ``extra`` placed among the user's
+    overrides (before the first one, or first of all when there is none), where Hydra's parser
+    reads them as overrides: appended after a flag they would be taken as its value
+    (``--info``) or refused (``network=authors --cfg job``)."""
+    first = next((i for i, a in enumerate(user) if "=" in a and not a.startswith("-")), 0)
+    return [*user[:first], *extra, *user[first:]]
 
 
 def _save_hydra_files(cfg, hydra_cfg, run_dir: str, subdir: str | None) -> None:
@@ -373,9 +384,10 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     status = {"code": 0}
-    args, subdir = _own_hydra_subdir(
-        _resume_arguments(list(sys.argv[1:] if argv is None else argv))
-    )
+    user = list(sys.argv[1:] if argv is None else argv)
+    ours = _resume_arguments(user)  # hydra.run.dir of a resumed run's own folder, or nothing
+    user, subdir = _own_hydra_subdir(user)
+    args = _hydra_command_line(user, [*ours, "hydra.output_subdir=null"])
     run_dir_given = _override_value(argv or sys.argv[1:], "hydra.run.dir") is not None
 
     @hydra.main(config_path=str(CONF_DIR), config_name="train", version_base="1.3")

@@ -5,7 +5,7 @@ The same epoch skeleton, run folder, logs and checkpoints as PPO (:mod:`afst_rl.
 config, :class:`DQNConfig`. A checkpoint holds the Q and target networks, the optimizer and the
 counters (epsilon follows the decisions); a resume starts with an empty replay buffer, since
 50,000 transitions of two local maps each are about 1 GB, and collects ``4 x batch_size``
-transitions before its first update.
+transitions (:data:`WARMUP_BATCHES`) before its first update.
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ from afst_rl.training.collect import batch_stats
 from afst_rl.training.loop import run_epochs
 from afst_rl.training.run import TrainConfig, init_checkpoint, start_run
 
+WARMUP_BATCHES = 4  # the replay buffer holds this many batches before the first update
+
 
 @dataclass
 class DQNConfig(TrainConfig):
@@ -52,6 +54,15 @@ class DQNConfig(TrainConfig):
             raise ValueError(
                 f"DQNConfig is for algorithm='dqn', got {self.algorithm!r} (PPO: PPOConfig)"
             )
+        warmup = WARMUP_BATCHES * self.batch_size
+        for key, value in (("replay_size", self.replay_size), ("total_frames", self.total_frames)):
+            if value < warmup:
+                raise ValueError(
+                    f"{key}={value} is below {WARMUP_BATCHES} x batch_size = {warmup}: SDDQN "
+                    f"fills its replay buffer with {warmup} transitions before its first "
+                    f"update, so no gradient step would ever run; raise {key} to >= {warmup} "
+                    f"or lower batch_size"
+                )
 
 
 def build_qnet(cfg: DQNConfig):
@@ -122,7 +133,7 @@ class DQNLearner:
         flat = data.reshape(-1)
         self.buffer.extend(flat.exclude("episode_reward", (keys.NEXT, "episode_reward")).cpu())
         loss_value = math.nan
-        if len(self.buffer) >= cfg.batch_size * 4:
+        if len(self.buffer) >= cfg.batch_size * WARMUP_BATCHES:
             for _ in range(cfg.updates_per_batch):
                 sample = self.buffer.sample()
                 loss = self.loss_module(sample)["loss"]
