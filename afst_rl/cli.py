@@ -29,6 +29,21 @@ def one_line_errors(entry):
     return run
 
 
+def at_least(low: int):
+    """An argparse ``type=`` for integers >= ``low``: argparse names the option on bad input."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
+        return value
+
+    return parse
+
+
 @one_line_errors
 def bench(argv: list[str] | None = None) -> None:
     """afst-bench: simulator decisions/s (resets included, and step-only) and reset cost, or
@@ -117,7 +132,7 @@ def render(argv: list[str] | None = None) -> None:
     p.add_argument("--resolution", type=float, default=0.05, help="[m/px] for a plain image map")
     p.add_argument("--start", nargs=3, help="x y yaw [m m rad] on --map")
     p.add_argument("--goal", nargs=2, help="x y [m] on --map")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=at_least(0), default=0, help="episode seed (>= 0)")
     p.add_argument("--checkpoint", help="policy checkpoint (default: the scripted greedy policy)")
     p.add_argument("--out", default="outputs/render.png")
     a = p.parse_args(argv)
@@ -136,7 +151,7 @@ def demo(argv: list[str] | None = None) -> None:
 
     p = argparse.ArgumentParser(prog="afst-demo", description=demo.__doc__)
     p.add_argument("--out", default="outputs/demo")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=at_least(0), default=0, help="episode seed (>= 0)")
     p.add_argument("--checkpoint", help="policy checkpoint (default: the scripted greedy policy)")
     a = p.parse_args(argv)
     policy = _policy(a.checkpoint)
@@ -214,7 +229,9 @@ def scenarios(argv: list[str] | None = None) -> None:
     generated = sorted(name for name in SCENARIOS if name != "from_map")
     p = argparse.ArgumentParser(prog="afst-scenarios", description=scenarios.__doc__)
     p.add_argument("--scenarios", nargs="+", default=list(PAPER_SCENARIOS), choices=generated)
-    p.add_argument("--seed", type=int, default=100000, help="episode seed (test set: 100000)")
+    p.add_argument(
+        "--seed", type=at_least(0), default=100000, help="episode seed (test set: 100000)"
+    )
     p.add_argument("--episodes", type=int, default=500, help="first N episodes of the seed")
     p.add_argument("--preview", type=int, default=4, help="episodes per scenario in the figure")
     p.add_argument("--out", default="outputs/scenarios.png", help="preview PNG")

@@ -22,6 +22,10 @@ from afst_rl import keys
 
 Policy = Callable[[TensorDictBase], TensorDictBase]  # writes "action" into the TensorDict
 
+# The evaluation episode streams (seeds), which no training run may draw from
+VALIDATION_SEED = 10_000  # a training run's validation episodes (its eval_seed's default)
+TEST_SEED = 100_000  # the test episodes of the paper's tables (afst-eval's default seed)
+
 
 @dataclass
 class EpisodeRecord:
@@ -57,6 +61,7 @@ def outcome_text(arrived: bool, collided: bool, people_collided: bool | None = N
 EPISODE_COLUMNS = (
     "method",
     "scenario",
+    "seed",
     "index",
     "outcome",
     "people_collided",
@@ -66,15 +71,16 @@ EPISODE_COLUMNS = (
 )
 
 
-def episode_row(method: str, scenario: str, record: EpisodeRecord) -> dict:
-    """One row of an evaluation's episodes.csv: the episode's index in its stream, its outcome
-    (arrived | collision | timeout), whether a person hit the robot (empty without people),
-    decisions, simulated time [s] and path length [m]. Rows of two evaluations of the same
-    scenario and seed pair up by index (the same episode), for paired comparisons."""
+def episode_row(method: str, scenario: str, record: EpisodeRecord, seed: int) -> dict:
+    """One row of an evaluation's episodes.csv: the seed of the episode's stream and its index
+    in it, its outcome (arrived | collision | timeout), whether a person hit the robot (empty
+    without people), decisions, simulated time [s] and path length [m]. Rows of two evaluations
+    pair up by (scenario, seed, index) (the same episode), for paired comparisons."""
     people = "" if record.people_collided is None else int(record.people_collided)
     return {
         "method": method,
         "scenario": scenario,
+        "seed": seed,
         "index": record.index,
         "outcome": outcome_text(record.arrived, record.collided),
         "people_collided": people,

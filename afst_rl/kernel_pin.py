@@ -10,9 +10,9 @@ AVX2, so afst-eval asks for them (``ATEN_CPU_CAPABILITY=avx2``) before torch loa
 own kernels (BLAS, oneDNN) are made CPU-independent by its float64 forward instead
 (:mod:`afst_rl.modules.precision`). Training is not pinned: it keeps the fastest kernels.
 
-torch reads the variable once, when it loads, so :func:`pin` must run before any torch import
-(afst-eval's console entry does), and :func:`ensure_pinned` restarts a script whose torch is
-already loaded with other kernels. This module must not import torch.
+torch reads the variable once, at its first use of a kernel, so :func:`pin` runs before torch
+is imported (afst-eval's console entry does), and :func:`ensure_pinned` restarts a script whose
+torch already runs other kernels. This module must not import torch.
 """
 
 from __future__ import annotations

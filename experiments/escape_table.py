@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from afst_rl import kernel_pin
 from afst_rl.checkpoint import load_checkpoint, write_text_atomic
 from afst_rl.cpu import configure_threads
 from afst_rl.episodes import run_episodes
@@ -60,8 +61,10 @@ def parse_row(text: str) -> dict:
     return row
 
 
-def evaluate_row(row: dict, episodes: int, seed: int, scenarios=SCENARIOS) -> dict:
-    loaded = load_learned(row["checkpoint"])
+def evaluate_row(
+    row: dict, episodes: int, seed: int, scenarios=SCENARIOS, precision: str = "fp64"
+) -> dict:
+    loaded = load_learned(row["checkpoint"], precision=precision)
     action = loaded.action
     if row["cap"] is not None:
         action = dataclasses.replace(action, duration_cap=row["cap"])
@@ -98,7 +101,9 @@ def evaluate_row(row: dict, episodes: int, seed: int, scenarios=SCENARIOS) -> di
     return result
 
 
-def markdown(results: list[dict], episodes: int, seed: int, scenarios=SCENARIOS) -> str:
+def markdown(
+    results: list[dict], episodes: int, seed: int, scenarios=SCENARIOS, precision: str = "fp32"
+) -> str:
     head = "| run | policy | cap [s] | decisions | " + " | ".join(scenarios)
     head += " | average | median d trap / open [s] | at cap |"
     averaged = [s for s in scenarios if s in PAPER_SCENARIOS] or list(scenarios)
@@ -109,6 +114,11 @@ def markdown(results: list[dict], episodes: int, seed: int, scenarios=SCENARIOS)
             " (spiral_narrow, the narrow spiral of the first reproduction, is not the paper's)."
             if "spiral_narrow" in scenarios
             else "."
+        )
+        + (  # tables before the CPU-independent forward say nothing (fp32, Intel machines)
+            f" Policy forward {precision}, ATen kernels pinned to AVX2: the same on every CPU."
+            if precision == "fp64"
+            else ""
         ),
         "",
         head,
@@ -158,17 +168,25 @@ def main() -> None:
     p.add_argument("--out", default="results/escape/evidence.md")
     p.add_argument("--append", action="store_true", help="add the rows to --out's table")
     p.add_argument("--threads", type=int, default=1, help="torch threads (0 = all cores)")
+    p.add_argument(
+        "--precision",
+        default="fp64",
+        choices=["fp64", "fp32"],
+        help="policy forward: fp64 (the same table on every CPU) or fp32 (the tables written "
+        "before it; --append to one of those needs fp32)",
+    )
     a = p.parse_args()
+    kernel_pin.ensure_pinned()
     configure_threads(a.threads, who="escape_table")
     rows = [parse_row(r) for r in a.rows]
     out = Path(a.out)
     if a.append and not out.is_file():
         raise SystemExit(f"--append: {out} does not exist; run without --append to write it")
-    heading = markdown([], a.episodes, a.seed, a.scenarios)
+    heading = markdown([], a.episodes, a.seed, a.scenarios, a.precision)
     if a.append:  # refused before the evaluations run, not after
         append_rows(out.read_text(), heading, out)
-    results = [evaluate_row(r, a.episodes, a.seed, a.scenarios) for r in rows]
-    table = markdown(results, a.episodes, a.seed, a.scenarios)
+    results = [evaluate_row(r, a.episodes, a.seed, a.scenarios, a.precision) for r in rows]
+    table = markdown(results, a.episodes, a.seed, a.scenarios, a.precision)
     if a.append:
         table = append_rows(out.read_text(), table, out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -67,6 +67,8 @@ def test_append_refuses_a_table_of_other_settings(tmp_path):
         table.markdown([_row("b", 0.8)], 200, 10000),  # other episodes
         table.markdown([_row("b", 0.8)], 100, 100000),  # other seed
         table.markdown([_row("b", 0.8)], 100, 10000, ("sparse", "dense")),  # other scenarios
+        # the CPU-independent fp64 forward beside the fp32 rows of an older table
+        table.markdown([_row("b", 0.8)], 100, 10000, table.SCENARIOS, "fp64"),
     ):
         with pytest.raises(SystemExit, match="a table of other settings"):
             table.append_rows(first, other, out)

@@ -129,6 +129,12 @@ def test_from_map_tasks_csv(tmp_path):
         (["method=dwa", "label=''"], "label must be a non-empty name"),
         (["method=dwa", "label=a|b"], "label must be a non-empty name without '|'"),
         (["method=dwa", "label=7"], "label must be a non-empty name"),
+        (["method=dwa", "label=../../escape"], "label must be a name, not a path"),
+        (["method=dwa", "label=runs/afst"], "label must be a name, not a path"),
+        (["method=dwa", r"label=runs\afst"], "label must be a name, not a path"),
+        (["method=dwa", "label=."], "label must be a name, not a path"),
+        (["method=dwa", "label=.."], "label must be a name, not a path"),
+        (["method=dwa", "label=.hidden"], "label must be a name, not a path"),
     ],
 )
 def test_bad_input_is_a_clear_error(tmp_path, capsys, args, message):
@@ -197,3 +203,14 @@ def test_the_shipped_afst_evaluation_is_reproduced(tmp_path):
         assert {k: v for k, v in row.items() if k != "planning_time"} == {
             k: v for k, v in expected.items() if k != "planning_time"
         }
+
+
+def test_a_path_as_label_is_refused_before_hydra_makes_any_folder(tmp_path, monkeypatch, capsys):
+    """Hydra makes the run folder (and its cli.log) before the job runs: a label that is a
+    path is refused before that, so nothing is written outside outputs/eval."""
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    assert eval_main(["method=dwa", "episodes=1", "label=../../escape"]) == 2
+    assert "label must be a name, not a path" in capsys.readouterr().err
+    assert list(tmp_path.rglob("*")) == [work]  # no folder, no cli.log anywhere

@@ -48,6 +48,7 @@ def test_defaults_are_the_simulators():
     assert params["n_beams"].default == env.angles.numel()
     assert params["laser_range"].default == env.laser_range
     assert params["robot_radius"].default == env.robot.radius
+    assert params["max_duration"].default == env.max_duration
     p = Planner(torch.nn.Identity())
     torch.testing.assert_close(p.rasterizer.template, env.rasterizer.template)
     np.testing.assert_array_equal(p.angles.astype(np.float32), env.angles.numpy())
@@ -172,6 +173,51 @@ def test_bad_goal(planner):
         planner.plan(scan, [1.0, 2.0, 3.0])
     with pytest.raises(ValueError, match="goal must be 2 finite numbers"):
         planner.plan(scan, [np.nan, 0.0])
+
+
+def _free_scan() -> LaserScan:
+    """A scan of open space: no return on any of the simulator's 90 beams."""
+    inc = math.pi / 90
+    return LaserScan(np.full(90, np.inf), -math.pi / 2 + inc / 2, inc, range_max=L)
+
+
+@pytest.mark.parametrize("ahead", [100.0, 1000.0])
+def test_a_far_goal_gives_the_d_the_simulator_executes(planner, ahead):
+    """A goal 100 m / 1000 m ahead in open space: the network asks for d > 4 s, and the Planner
+    returns the command NavigationEnv.clip_action makes of it (d = max_duration = 4 s)."""
+    obs = planner.observe(_free_scan(), [ahead, 0.0])
+    with torch.no_grad():
+        raw = planner.net(
+            torch.from_numpy(obs[keys.LOCAL_MAP])[None], torch.from_numpy(obs[keys.GOAL])[None]
+        )
+    assert float(raw[0, 2]) > 4.0  # the uncapped decision is longer than the env executes
+    executed = NavigationEnv(num_envs=1).clip_action(raw.float())[0]
+    command = planner.plan(_free_scan(), [ahead, 0.0])
+    assert command.d <= 4.0
+    np.testing.assert_allclose(np.float32(command), executed.numpy(), rtol=1e-6)
+
+
+def test_a_near_goal_gives_the_networks_command_unchanged(planner):
+    obs = planner.observe(_free_scan(), [1.0, 0.2])
+    with torch.no_grad():
+        raw = planner.net(
+            torch.from_numpy(obs[keys.LOCAL_MAP])[None], torch.from_numpy(obs[keys.GOAL])[None]
+        )[0]
+    assert 0 < float(raw[2]) < 4.0
+    assert planner.plan(_free_scan(), [1.0, 0.2]) == tuple(float(x) for x in raw)
+
+
+def test_max_duration_sets_the_cap():
+    """A shorter cap clips d to it; v and omega stay the network's; bad caps are refused."""
+    net = lambda local_map, goal: torch.tensor([[0.5, -0.25, 9.0]])  # noqa: E731
+    assert Planner(net, max_duration=2.5).plan(_free_scan(), [5.0, 0.0]) == (0.5, -0.25, 2.5)
+    assert Planner(net).plan(_free_scan(), [5.0, 0.0]) == (0.5, -0.25, 4.0)
+    for bad in (0.0, -1.0, math.nan, True, "4"):
+        with pytest.raises(ValueError, match="max_duration must be > 0 s"):
+            Planner(net, max_duration=bad)
+    nan_net = lambda local_map, goal: torch.tensor([[0.5, 0.0, math.nan]])  # noqa: E731
+    with pytest.raises(ValueError, match="non-finite command"):
+        Planner(nan_net).plan(_free_scan(), [5.0, 0.0])
 
 
 def test_planner_decides_as_the_policy_on_the_simulators_observation(planner):

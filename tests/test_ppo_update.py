@@ -54,7 +54,7 @@ def _reference_update(flat, actor, value, cfg: PPOConfig):
         value,
         clip_epsilon=cfg.clip_epsilon,
         entropy_coeff=cfg.entropy_coeff,
-        normalize_advantage=cfg.normalize_advantage,
+        normalize_advantage=cfg.advantage_norm == "minibatch",
         critic_coeff=1.0,
         loss_critic_type="smooth_l1",
     )
@@ -134,5 +134,5 @@ def test_full_batch_and_minibatch_modes_take_the_gradient_steps_they_say(
     loss_module.forward = forward
     update(batch, loss_module, policy_opt, value_opt, cfg)
     assert (counted["policy"], counted["value"]) == steps
-    if minibatch == 0:
-        assert sizes == [384] * policy_iters
+    if minibatch == 0:  # and one more, without gradients: the final policy's diagnostics
+        assert sizes == [384] * (policy_iters + 1)

@@ -175,8 +175,8 @@ def test_sweep_jobs_get_their_own_folders_and_a_killed_sweep_resumes(tmp_path, c
 
     with monkeypatch.context() as m:
         m.setattr(loop, "end_epoch", killed_in_seed_1)
-        with pytest.raises(KeyboardInterrupt):
-            cli(*sweep)
+        rc, _, err = cli(*sweep)  # Ctrl-C: one line, exit status 130, the sweep stops
+    assert rc == 130 and "Traceback" not in err, err
     root = tmp_path / "multirun" / "reproduce"
     jobs = sorted(p for p in root.iterdir() if p.is_dir())
     assert len(jobs) == 2
@@ -188,6 +188,10 @@ def test_sweep_jobs_get_their_own_folders_and_a_killed_sweep_resumes(tmp_path, c
     assert _counters(first / "last.pt")["frames"] == 192
     assert _counters(second / "last.pt")["frames"] == 128
     finished = (first / "last.pt").read_bytes()
+    assert (
+        f"afst-train: interrupted at epoch 2; {second / 'last.pt'} holds epoch 2; continue with "
+        f"afst-train resume={second / 'last.pt'}; or rerun the sweep with resume=auto"
+    ) in err.splitlines()
 
     rc, out, err = cli(*sweep)  # the same command again
     assert rc == 0, err

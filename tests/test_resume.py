@@ -96,6 +96,11 @@ def _other_value(name: str, value):
         "minibatch_size": 16,
         "frames_per_batch": 128,
         "num_envs": 16,
+        "advantage_norm": "buffer",
+        "target_kl": 0.01,
+        "critic_loss": "l2",
+        "value_target": "mc",
+        "log_std_floor": -1.5,
     }
     if name in choices:
         return choices[name]
@@ -428,7 +433,11 @@ BAD_VALUES = {
     "minibatch_size": -1,
     "clip_epsilon": 0.0,
     "entropy_coeff": -0.01,
-    "normalize_advantage": "no",
+    "advantage_norm": "yes",
+    "target_kl": -0.01,
+    "critic_loss": "l1",
+    "value_target": "td",
+    "log_std_floor": math.inf,
     "bootstrap_timeouts": "no",
     "potential_shaping": "yes",
     "replay_size": 0,

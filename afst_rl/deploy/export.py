@@ -114,18 +114,46 @@ def onnx_session(path: str | Path, threads: int = 1):
 
 
 def load_exported(path: str | Path, threads: int = 1) -> Callable[..., np.ndarray]:
-    """An exported file as ``f(local_map, goal) -> action`` on numpy arrays [B, ...]."""
+    """An exported file as ``f(local_map, goal) -> action`` on numpy arrays [B, ...].
+
+    A training checkpoint (afst-train's ``.pt``) is refused with a CheckpointError that says
+    how to run it (``Planner.from_checkpoint``) or export it."""
     path = Path(path)
     if path.suffix == ".onnx":
         session = onnx_session(path, threads)
         return lambda local_map, goal: session.run(None, {INPUTS[0]: local_map, INPUTS[1]: goal})[0]
-    module = torch.jit.load(str(path))
+    try:
+        module = torch.jit.load(str(path))
+    except RuntimeError:
+        refusal = _training_checkpoint_error(path)
+        if refusal is None:
+            raise
+        raise refusal from None
 
     def run(local_map: np.ndarray, goal: np.ndarray) -> np.ndarray:
         with torch.inference_mode():
             return module(torch.from_numpy(local_map), torch.from_numpy(goal)).numpy()
 
     return run
+
+
+def _training_checkpoint_error(path: Path) -> Exception | None:
+    """The CheckpointError for a training checkpoint at ``path`` (a torch file holding a
+    "config" or "policy"), which TorchScript cannot load; None for any other file."""
+    from afst_rl.checkpoint import CheckpointError
+
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception:  # not a torch file either: TorchScript's own error stands
+        return None
+    if not (isinstance(payload, dict) and ("config" in payload or "policy" in payload)):
+        return None
+    return CheckpointError(
+        f"'{path}' is a training checkpoint (afst-train's .pt), not an afst-export file; "
+        f"run it with Planner.from_checkpoint('{path}'), or export it first with "
+        f"afst-export checkpoint={path} format=onnx and load the .onnx file it writes "
+        f"(outputs/export/{path.name.split('.')[0]}.onnx)"
+    )
 
 
 MOVING_D = 0.1  # [s] decisions at least this long are compared element-wise

@@ -29,6 +29,7 @@ free space the sensor never saw.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,8 +84,12 @@ class Planner:
         fov: their field of view [rad], centred on the heading. Defaults to pi.
         laser_range: the simulated laser's range [m]. Defaults to 3.0.
         robot_radius: footprint radius drawn in the local map [m]. Defaults to 0.17.
+        max_duration: longest d a command holds [s]; longer ones are clipped to it, as the
+            simulator and the robot backend execute them. Defaults to 4.0.
 
-    The defaults are :class:`~afst_rl.envs.NavigationEnv`'s.
+    The defaults are :class:`~afst_rl.envs.NavigationEnv`'s. The networks' transforms keep v
+    and omega inside the robot's limits (v in [0, v_m], |omega| <= omega_m), so only d, which
+    TP-space leaves unbounded, is clipped.
     """
 
     def __init__(
@@ -94,6 +99,7 @@ class Planner:
         fov: float = math.pi,
         laser_range: float = 3.0,
         robot_radius: float = 0.17,
+        max_duration: float = 4.0,
     ) -> None:
         if not (isinstance(n_beams, int) and n_beams >= 1):
             raise ValueError(f"n_beams must be a positive integer, got {n_beams!r}")
@@ -101,6 +107,13 @@ class Planner:
             raise ValueError(f"fov must be in (0, 2 pi] rad, got {fov}")
         if not laser_range > 0:
             raise ValueError(f"laser_range must be > 0 m, got {laser_range}")
+        if isinstance(max_duration, bool) or not (
+            isinstance(max_duration, numbers.Real) and max_duration > 0
+        ):
+            raise ValueError(
+                f"max_duration must be > 0 s (the longest d a command holds), got {max_duration!r}"
+            )
+        self.max_duration = float(max_duration)
         self.net = net.eval() if isinstance(net, nn.Module) else net
         self.n_beams, self.fov, self.laser_range = n_beams, float(fov), float(laser_range)
         self.angles = beam_angles(n_beams, fov).double().numpy()  # [B] beam centres [rad]
@@ -129,7 +142,11 @@ class Planner:
     # ------------------------------------------------------------------ scan -> observation
     def resample(self, scan) -> np.ndarray:
         """A scan's ranges on the simulator's beams: float32 [n_beams] in [0, laser_range]
-        (``laser_range``: no return; 0: no information, the sector stays unknown)."""
+        (``laser_range``: no return; 0: no information, the sector stays unknown).
+
+        A full-turn scan whose last reading lies within half an increment of the first's
+        direction (Gazebo's 360 deg scan: ``angle_max - angle_min`` = 2 pi) drops that last,
+        duplicate reading; a scan reaching further round is refused."""
         ranges = np.asarray(scan.ranges, dtype=np.float64).reshape(-1)
         inc, angle_min = float(scan.angle_increment), float(scan.angle_min)
         range_min, range_max = float(getattr(scan, "range_min", 0.0)), float(scan.range_max)
@@ -141,7 +158,9 @@ class Planner:
                 f"angle_min={angle_min}, angle_increment={inc}"
             )
         span = abs(inc) * (ranges.size - 1)  # [rad] from the first reading to the last
-        if span >= 2 * math.pi - 1e-9:
+        # a 360 deg scan as Gazebo publishes it: the last reading repeats the first's direction
+        repeats_first = ranges.size > 2 and abs(span - 2 * math.pi) <= abs(inc) / 2
+        if span >= 2 * math.pi - 1e-9 and not repeats_first:
             raise ValueError(
                 f"laser scan of {ranges.size} readings {math.degrees(inc):.3f} deg apart spans "
                 f"{math.degrees(span):.1f} deg, a full turn or more, so readings would wrap onto "
@@ -157,6 +176,8 @@ class Planner:
                     f"{inc:.6f} rad (the last reading is at {last:.4f}); check the scan's "
                     "angle_increment and length"
                 )
+        if repeats_first:
+            ranges = ranges[:-1]
         if not range_max >= self.laser_range:
             raise ValueError(
                 f"laser scan range_max {range_max} m is shorter than the {self.laser_range} m "
@@ -226,10 +247,16 @@ class Planner:
     @torch.inference_mode()
     def plan(self, scan, goal: Sequence[float] | np.ndarray) -> Command:
         """The command for this scan and goal: drive (v, omega) for d seconds (Mode1), or for
-        the control interval and plan again (Mode2)."""
+        the control interval and plan again (Mode2); d is clipped to [0, max_duration] as the
+        simulator clips it. A non-finite decision raises a ValueError."""
         obs = self.observe(scan, goal)
         action = self.net(
             torch.from_numpy(obs[keys.LOCAL_MAP])[None], torch.from_numpy(obs[keys.GOAL])[None]
         )[0]
         v, omega, d = (float(x) for x in action)
-        return Command(v, omega, d)
+        if not all(math.isfinite(x) for x in (v, omega, d)):
+            raise ValueError(
+                f"the network returned a non-finite command (v={v}, omega={omega}, d={d}); "
+                "check the policy output"
+            )
+        return Command(v, omega, min(max(d, 0.0), self.max_duration))

@@ -123,6 +123,12 @@ def check_eval_settings(cfg) -> None:
             f"got {label!r}; write e.g. label=afst-general (quote a number: label='7'), or "
             f"leave it out"
         )
+    if label is not None and ("/" in label or "\\" in label or label.startswith(".")):
+        raise ValueError(
+            f"label must be a name, not a path: it names the default output folder "
+            f"outputs/eval/<label>, so it may not contain '/' or '\\' nor start with '.', got "
+            f"{label!r}; write e.g. label=afst-general, and choose the folder with output_dir="
+        )
     if cfg.get("max_sim_time") is not None:
         _seconds(cfg.get("max_sim_time"))
     if cfg.get("threads") is not None:  # null: automatic, as 0
@@ -223,7 +229,9 @@ def evaluate_method(
         # Table II's metrics, and people_collision_rate where the scenario has people
         rows.append({"method": name, "scenario": scenario.name, **summary.row(), "wall_s": wall})
         if episodes is not None:
-            episodes.extend(episode_row(name, scenario.name, r) for r in summary.records)
+            episodes.extend(
+                episode_row(name, scenario.name, r, int(cfg.seed)) for r in summary.records
+            )
         base = env.base_env if hasattr(env, "base_env") else env
         for rec in summary.records[: int(cfg.figures)]:
             if rec.poses is None or rec.commands is None:
@@ -272,6 +280,15 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     status = {"code": 0}
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not any(a.startswith("-") for a in args):  # a job, not --help / --cfg / -m
+        try:  # settings checked before Hydra makes the run folder: label=../x would escape
+            check_eval_settings(compose_eval(args))
+        except ValueError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        except Exception:  # noqa: BLE001 - a bad override: Hydra's own message follows
+            pass
 
     @hydra.main(config_path=None, config_name=register_eval_config(), version_base="1.3")
     def _run(cfg: DictConfig) -> None:

@@ -14,7 +14,12 @@ CURVES = (
     ("val_success_rate", "validation success rate (fixed episodes of the training scenario)"),
     ("episode_return", "episode return"),
     ("mean_duration", "mean action duration tau [s]"),
+    ("log_std", "policy log-std (mean over the action's dimensions)"),
+    ("approx_kl", "approx KL of each epoch's update"),
+    ("clip_fraction", "clip fraction of each epoch's update"),
+    ("explained_variance", "explained variance of V (before its update)"),
 )
+COLUMNS = 4  # panels per row of the training-curves figure
 
 
 def read_scalar(run_dir: str | Path, name: str) -> np.ndarray:
@@ -75,8 +80,12 @@ def plot_training_curves(run_dirs: dict[str, str | Path], out: str | Path, smoot
         )
     plt = pyplot()
 
-    fig, axes = plt.subplots(1, len(CURVES), figsize=(4.2 * len(CURVES), 3.4))
-    for ax, (name, title) in zip(axes, CURVES, strict=True):
+    rows = -(-len(CURVES) // COLUMNS)
+    fig, grid = plt.subplots(rows, COLUMNS, figsize=(4.2 * COLUMNS, 3.4 * rows), squeeze=False)
+    axes = list(grid.flat)
+    for ax in axes[len(CURVES) :]:
+        ax.set_visible(False)
+    for ax, (name, title) in zip(axes, CURVES, strict=False):
         for label, run_dir in run_dirs.items():
             data = read_scalar(run_dir, name)
             if not len(data):

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from afst_rl.checkpoint import load_checkpoint, write_text_atomic
+from afst_rl.episodes import TEST_SEED  # re-exported: experiments/reproduce.py
 from afst_rl.evaluation.policies import policy_name
 from afst_rl.evaluation.tables import (
     COLUMNS,
@@ -61,7 +62,6 @@ FOOTNOTE = (
     f"is over the paper's five scenarios, with the rebuilt `{SPIRAL}`, and never includes "
     f"`{NARROW}`; it is / while one of the five has no value.\n"
 )
-TEST_SEED = 100_000
 TABLE_COLUMNS = (*COLUMNS, "seeds", "success_rate_min", "success_rate_max")
 
 # The row labels of the three tables.

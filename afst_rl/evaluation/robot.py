@@ -68,6 +68,7 @@ def evaluate_robot(
         str(cfg.method),
         checkpoint,
         DWAConfig(**dict(cfg.get("dwa") or {})),
+        planner_kwargs={"max_duration": config.max_duration},  # robot.max_duration: one source
         laser=config.laser,
         precision=str(cfg.get("precision", "fp64")),
     )
@@ -99,7 +100,9 @@ def evaluate_robot(
             }
         )
         if episodes is not None:
-            episodes.extend(episode_row(name, scenario.name, r) for r in summary.records)
+            episodes.extend(
+                episode_row(name, scenario.name, r, int(cfg.seed)) for r in summary.records
+            )
         for rec in summary.records[: int(cfg.figures)]:
             ep = scenario.episode(int(cfg.seed), rec.index)
             title = (

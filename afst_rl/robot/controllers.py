@@ -162,7 +162,8 @@ def make_controllers(
     Args:
         method: one of :data:`ROBOT_METHODS`. checkpoint: the learned methods' checkpoint.
         dwa: DWA's settings (dwa, go_dwa). planner_kwargs: the Planner's observation geometry
-            (n_beams, fov, laser_range, robot_radius), defaults the simulator's.
+            (n_beams, fov, laser_range, robot_radius) and ``max_duration`` [s] (pass the loop's
+            ``RobotConfig.max_duration``), defaults the simulator's.
         laser: the robot's laser, checked against what the Planner needs (its field of view
             and range); a ValueError naming ``robot.laser`` otherwise.
         precision: "fp32" (a robot's) or "fp64" (afst-eval's, the same decisions on every

@@ -14,11 +14,16 @@ with nothing left to train (its decisions reached ``total_frames``, or its ``pat
 says so and returns at once. So a killed sweep, ``afst-train -m +experiment=reproduce ...``
 (which sets resume=auto), continues where it stopped when the same command is run again:
 finished jobs are skipped, the interrupted one resumes from its last.pt, the others start.
+
+Ctrl-C prints one line instead of a traceback, naming the epoch it stopped, the epoch the run's
+last.pt holds and the command that continues the run, and exits with status 130.
 """
 
 from __future__ import annotations
 
+import os
 import sys
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -362,9 +367,58 @@ def _forget_checkpointless_start(run_dir: str) -> None:
         )
 
 
+def interrupted_line(run_dir: str, epoch: int | None, resume: str | None, sweep: bool) -> str:
+    """afst-train's one line on Ctrl-C: the epoch it stopped (None: not in an epoch), the epoch
+    ``run_dir``'s last.pt holds and how to continue (``resume``: the checkpoint the run itself
+    continued; ``sweep``: a job of a multirun)."""
+    from afst_rl.checkpoint import CheckpointError, load_checkpoint
+
+    last = Path(run_dir) / "last.pt"
+    head = "afst-train: interrupted" + ("" if epoch is None else f" at epoch {epoch}")
+    try:
+        saved = load_checkpoint(last)["counters"]["epoch"] if last.is_file() else None
+    except (CheckpointError, KeyError, TypeError):
+        saved = None
+    if saved is not None:
+        how = f"{last} holds epoch {saved}; continue with afst-train resume={last}"
+    elif resume:  # continued into a new folder that has no last.pt of its own yet
+        how = (
+            f"no checkpoint in {run_dir} yet; continue with afst-train resume={resume} "
+            f"hydra.run.dir={run_dir}"
+        )
+    else:
+        how = (
+            f"no checkpoint in {run_dir} yet, nothing to continue; start afresh there with "
+            "the same command and resume=auto"
+        )
+    return f"{head}; {how}" + ("; or rerun the sweep with resume=auto" if sweep else "")
+
+
+def _drop_own_empty_job_log(run_dir: str, since_ns: int) -> None:
+    """Remove the empty job log (cli.log) Hydra opened in ``run_dir`` for a refused run, and
+    its handler; only a log this command created (modified at or after ``since_ns``, when
+    afst-train started), never one that was there before."""
+    import logging
+
+    root, folder = logging.getLogger(), Path(os.path.abspath(run_dir))
+    for handler in list(root.handlers):
+        if not isinstance(handler, logging.FileHandler):
+            continue
+        path = Path(handler.baseFilename)
+        try:
+            stat = path.stat()
+        except OSError:
+            continue
+        if path.parent == folder and stat.st_size == 0 and stat.st_mtime_ns >= since_ns:
+            handler.close()
+            root.removeHandler(handler)
+            path.unlink(missing_ok=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     import hydra
     from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
     from omegaconf import DictConfig
 
     from afst_rl.checkpoint import CheckpointError
@@ -376,6 +430,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     from afst_rl.training.train import register_train_config, train
 
+    started = time.time_ns()  # a job log modified since then is this command's own
     register_train_config()  # conf/train.yaml composes on it
     if not CONF_DIR.is_dir():
         print(
@@ -455,21 +510,35 @@ def main(argv: list[str] | None = None) -> int:
         except (ValueError, TypeError) as err:
             print(f"error: bad training config: {err}", file=sys.stderr)
             status["code"] = 2
+            _drop_own_empty_job_log(run_dir, started)
             return
         except CheckpointError as err:
             print(f"error: {err}", file=sys.stderr)
             status["code"] = 2
+            _drop_own_empty_job_log(run_dir, started)
             return
         try:
             result = train(tc)
         except (CheckpointError, ValueError, OSError) as err:
             print(f"error: {err}", file=sys.stderr)
             status["code"] = 2
+            _drop_own_empty_job_log(run_dir, started)
             return
+        except KeyboardInterrupt as err:  # Ctrl-C: one line, then the sweep (if any) stops too
+            sweep = hydra_cfg.mode == RunMode.MULTIRUN
+            line = interrupted_line(run_dir, getattr(err, "epoch", None), tc.resume, sweep)
+            print(line, file=sys.stderr, flush=True)
+            status["interrupted"] = True
+            raise
         print(
             f"done: {result.get('epoch')} epochs, {result.get('frames')} decisions, {result.get('wall_time', 0):.0f} s; checkpoint {tc.run_dir}/last.pt"
         )
 
     sys.argv = [sys.argv[0], *args]
-    _run()
+    try:
+        _run()
+    except KeyboardInterrupt:
+        if not status.get("interrupted"):  # outside the training itself
+            print("afst-train: interrupted", file=sys.stderr, flush=True)
+        return 130
     return status["code"]

@@ -14,6 +14,7 @@ from torchrl.weight_update import SharedMemWeightSyncScheme
 from afst_rl import keys
 from afst_rl.cpu import resolve_threads
 from afst_rl.training.factory import make_env, scenario_kwargs
+from afst_rl.training.run import training_stream
 from afst_rl.wait_policy import spawns_workers
 
 if TYPE_CHECKING:
@@ -25,7 +26,7 @@ def _env_factory(cfg: TrainConfig, worker: int):
         make_env,
         scenario=cfg.scenario,
         num_envs=cfg.num_envs,
-        seed=cfg.seed * 1000 + worker,
+        seed=training_stream(cfg.seed, worker),  # checked by check_settings
         mode=cfg.mode,
         action=cfg.action,
         scenario_kwargs=training_scenario_kwargs(cfg),

@@ -139,9 +139,10 @@ class DQNLearner:
                 loss = self.loss_module(sample)["loss"]
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
-                torch.nn.utils.clip_grad_norm_(
-                    self.loss_module.value_network_params.parameters(), cfg.max_grad_norm
-                )
+                if cfg.max_grad_norm is not None:
+                    torch.nn.utils.clip_grad_norm_(
+                        self.loss_module.value_network_params.parameters(), cfg.max_grad_norm
+                    )
                 self.optimizer.step()
                 self.target_update.step()
                 loss_value = float(loss.detach())

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 
 from afst_rl.actions import ACTION_KINDS, ActionConfig  # noqa: F401 - ACTION_KINDS for users
-from afst_rl.envs import NavigationEnv
+from afst_rl.envs import NavigationEnv, RewardSpec
 
 COLLECTORS = ("sync", "multisync", "ray")  # built by afst_rl.training.collect.make_collector
 
@@ -35,6 +37,9 @@ def make_env(
         env.max_radius = action.subgoal_radius
         return TransformedEnv(env, RewardSum()) if track_return else TransformedEnv(env)
     env_kwargs.setdefault("max_duration", action.duration_cap)
+    if action.kind == "tp":  # the per-decision penalty is -decision x tau_TP (paper Eq. 5)
+        reward = env_kwargs.get("reward") or RewardSpec()
+        env_kwargs["reward"] = dataclasses.replace(reward, tau_tp=action.tau_tp)
     base = NavigationEnv(scenario, num_envs=num_envs, seed=seed, mode=mode, **env_kwargs)
     transforms = [action.transform(base.robot)]
     if track_return:

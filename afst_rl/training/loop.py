@@ -62,6 +62,9 @@ def run_epochs(
         learner: the algorithm's modules, checkpoint entries and learn step.
         on_epoch: called with each epoch's metrics (the learner's, plus ``decisions_per_s``,
             ``collect_s`` and ``learn_s`` [s], ``frames`` and ``wall_time``) before validation.
+
+    A KeyboardInterrupt (Ctrl-C) in the epochs propagates with ``epoch`` set on it: the epoch
+    it stopped (afst-train's interrupt line names it).
     """
     counters = new_counters()
     if cfg.resume:
@@ -83,6 +86,7 @@ def run_epochs(
     bar = progress_bar(cfg, counters)
     wall_start = time.perf_counter() - counters["wall_time"]
     metrics: dict = {}
+    current = counters["epoch"] + 1  # the epoch being collected, learnt or booked
     try:
         epoch_start = time.perf_counter()
         for data in collector:
@@ -109,7 +113,11 @@ def run_epochs(
                 cfg, learner.policy, counters, metrics, checkpoint, logger, bar, decisions, postfix
             ):
                 break
+            current = counters["epoch"] + 1
             epoch_start = time.perf_counter()
+    except KeyboardInterrupt as err:
+        err.epoch = current
+        raise
     finally:
         collector.shutdown()
         bar.close()

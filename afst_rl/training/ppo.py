@@ -47,6 +47,13 @@ from afst_rl.training.run import TrainConfig, init_checkpoint, start_run
 # the networks read (observation_keys of the network spec).
 LOSS_KEYS = (keys.ACTION, keys.ACTION_LOG_PROB, "advantage", "value_target")
 
+CRITIC_LOSSES = ("smooth_l1", "l2")  # torchrl's loss_critic_type: Huber (delta 1) | squared
+# lambda: the estimator's TD(lambda) return; mc: discounted (gamma^tau) rewards-to-go
+VALUE_TARGETS = ("lambda", "mc")
+# advantages standardised over each minibatch (torchrl's), the whole batch (Spinning Up's), or not
+ADVANTAGE_NORMS = ("minibatch", "buffer", "none")
+KL_STOP_FACTOR = 1.5  # Spinning Up: stop the policy iterations once approx KL > 1.5 target_kl
+
 
 def update_keys(spec: NetworkSpec) -> tuple[str, ...]:
     """The keys the PPO update reads from a batch: the networks' observations and LOSS_KEYS."""
@@ -73,7 +80,14 @@ class PPOConfig(TrainConfig):
     minibatch_size: int = setting(1024, NON_NEGATIVE_INT)  # 0 = full batch
     clip_epsilon: float = setting(0.2, number(0, 1, open_high=True))
     entropy_coeff: float = setting(0.0, NON_NEGATIVE)
-    normalize_advantage: bool = setting(True, BOOL)
+    advantage_norm: str = setting("minibatch", one_of(ADVANTAGE_NORMS))
+    # stop an epoch's policy passes before the one at which the full-batch approx KL exceeds
+    # KL_STOP_FACTOR x target_kl (None: all policy_iters passes run)
+    target_kl: float | None = setting(None, optional(POSITIVE))
+    critic_loss: str = setting("smooth_l1", one_of(CRITIC_LOSSES))
+    value_target: str = setting("lambda", one_of(VALUE_TARGETS))
+    # the policy's log-std is kept >= this after every policy step (None: no floor)
+    log_std_floor: float | None = setting(None, optional(FINITE))
     # False: a timeout (truncation) ends the return like an arrival or collision, V(s') = 0
     bootstrap_timeouts: bool = setting(True, BOOL)
     # True: the approach reward in its potential-based form epsilon_a (d - gamma^tau d')
@@ -85,6 +99,14 @@ class PPOConfig(TrainConfig):
             raise ValueError(
                 f"PPOConfig is for algorithm='ppo', got {self.algorithm!r} (SDDQN: DQNConfig)"
             )
+
+    @classmethod
+    def from_dict(cls, d: dict):
+        """As :meth:`TrainConfig.from_dict`; a config stored before ``advantage_norm`` existed
+        keeps its meaning (``normalize_advantage: true`` is "minibatch", false "none")."""
+        if "normalize_advantage" in d and "advantage_norm" not in d:
+            d = {**d, "advantage_norm": "minibatch" if d["normalize_advantage"] else "none"}
+        return super().from_dict(d)
 
 
 def estimate_advantage(data, value, advantage, bootstrap_timeouts: bool = True) -> None:
@@ -117,6 +139,24 @@ def next_state_value(data, value) -> None:
     data[keys.NEXT, keys.STATE_VALUE] = next_value
 
 
+def monte_carlo_targets(data, returns) -> None:
+    """Replace ``value_target`` of the [N, T] ``data`` (already advantaged, with V(s) and V(s'))
+    by the discounted rewards-to-go, G_t = r_t + gamma^tau_t G_{t+1}: 0 after a terminal step,
+    V(s') where a trajectory is cut (a timeout, the batch's end). ``returns`` is the lambda = 1
+    estimator of the run's kind; the advantages stay the run's own (Spinning Up's PPO)."""
+    advantage = data["advantage"].clone()
+    with torch.no_grad():
+        returns(data)
+    data["advantage"] = advantage
+
+
+def explained_variance(value: torch.Tensor, target: torch.Tensor) -> float:
+    """1 - Var(target - V) / Var(target) over a batch (1: V explains the targets, 0: no better
+    than their mean, < 0: worse)."""
+    total = target.var(unbiased=False)
+    return float(1.0 - (target - value).var(unbiased=False) / total.clamp_min(1e-12))
+
+
 def build_networks(cfg: PPOConfig):
     """(actor, value): the Gaussian policy and the value network of a config."""
     actor = make_actor(
@@ -126,26 +166,45 @@ def build_networks(cfg: PPOConfig):
     return actor, value
 
 
-def policy_log_std(actor) -> float:
-    """Mean log-std of the Gaussian policy (its state-independent scale parameter)."""
+def log_std_parameter(actor) -> torch.nn.Parameter | None:
+    """The Gaussian policy's state-independent log-std [A] (None for an actor without one)."""
     for name, p in actor.named_parameters():
         if "scale" in name:
-            return float(p.detach().mean())
-    return math.nan
+            return p
+    return None
 
 
-def _update(optimizer, loss, params, max_norm) -> float:
+def policy_log_std(actor) -> float:
+    """Mean log-std of the Gaussian policy (its state-independent scale parameter)."""
+    p = log_std_parameter(actor)
+    return math.nan if p is None else float(p.detach().mean())
+
+
+def _update(optimizer, loss, params, max_norm: float | None) -> float:
+    """One step; the gradient's norm (clipped to ``max_norm`` first unless it is None)."""
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
-    norm = torch.nn.utils.clip_grad_norm_(params, max_norm)
+    if max_norm is None:
+        norm = torch.linalg.vector_norm(
+            torch.stack([torch.linalg.vector_norm(p.grad) for p in params if p.grad is not None])
+        )
+    else:
+        norm = torch.nn.utils.clip_grad_norm_(params, max_norm)
     optimizer.step()
     return float(norm)
 
 
+def standardized(advantage: torch.Tensor) -> torch.Tensor:
+    """(A - mean) / std over the whole batch, the std of the batch itself (Spinning Up's)."""
+    return (advantage - advantage.mean()) / advantage.std(unbiased=False).clamp_min(1e-8)
+
+
 def make_loss(actor, value, cfg: PPOConfig) -> ClipPPOLoss:
-    """The clipped PPO objective over the actor, with the smooth-L1 value loss of ``value``."""
+    """The clipped PPO objective over the actor, with the ``cfg.critic_loss`` value loss of
+    ``value`` (smooth-L1 or squared error); advantages standardised per minibatch when
+    ``cfg.advantage_norm`` is "minibatch" ("buffer" is done once per batch by :func:`update`)."""
     # critic_coeff=0: the policy passes compute only the clipped objective (no critic forward on
-    # every policy minibatch); the value passes call loss_critic, the same smooth-L1 loss.
+    # every policy minibatch); the value passes call loss_critic, the same value loss.
     # functional=False: torchrl's functional parameter copies lose the channels-last layout and
     # made every convolution convert it (measured: update 1.0 s vs 1.45 s per epoch).
     return ClipPPOLoss(
@@ -153,48 +212,87 @@ def make_loss(actor, value, cfg: PPOConfig) -> ClipPPOLoss:
         value,
         clip_epsilon=cfg.clip_epsilon,
         entropy_coeff=cfg.entropy_coeff,
-        normalize_advantage=cfg.normalize_advantage,
+        normalize_advantage=cfg.advantage_norm == "minibatch",
         critic_coeff=0.0,
-        loss_critic_type="smooth_l1",
+        loss_critic_type=cfg.critic_loss,
         functional=False,  # the modules' own (channels-last) weights, not functional copies
     )
+
+
+def _minibatches(batch, size: int):
+    """One pass over ``batch`` [B]: shuffled minibatches of ``size``, or the batch itself when
+    ``size`` covers it (a full-batch step's mean does not depend on the order)."""
+    if size >= batch.numel():
+        return [batch]
+    return [batch[idx] for idx in torch.randperm(batch.numel()).split(size)]
 
 
 def update(batch, loss_module: ClipPPOLoss, policy_opt, value_opt, cfg: PPOConfig) -> dict:
     """One epoch of PPO updates on a batch that carries advantages and value targets.
 
-    ``cfg.policy_iters`` passes of the clipped objective over shuffled minibatches of
-    ``cfg.minibatch_size``, then ``cfg.value_iters`` passes of the smooth-L1 value loss (the two
+    Up to ``cfg.policy_iters`` passes of the clipped objective over shuffled minibatches of
+    ``cfg.minibatch_size`` (0: the full batch, one step per pass); with ``cfg.target_kl`` the
+    full-batch approx KL of the current policy is checked before each pass, and the passes stop
+    once it exceeds 1.5 x target_kl (Spinning Up's early stopping; on a full batch the check
+    reuses the pass's own forward). Then ``cfg.value_iters`` passes of the value loss (the two
     networks are separate, so the order changes nothing but the random permutations).
 
     Args:
         batch: TensorDict [B] with at least :func:`update_keys` of the networks' spec.
         loss_module: ClipPPOLoss over the actor and the value network.
         policy_opt, value_opt: their optimisers.
-        cfg: iterations, minibatch size and gradient clipping.
+        cfg: iterations, minibatch size, KL stop, advantage normalisation, gradient clipping
+            (``max_grad_norm`` None: none) and the log-std floor.
 
     Returns:
-        the last minibatch's ``policy_loss``, ``value_loss`` and policy ``grad_norm``, and the
-        wall time of the two phases ``policy_s``, ``value_s`` [s].
+        the last minibatch's ``policy_loss``, ``value_loss`` and policy ``grad_norm``; the
+        policy passes done (``policy_iters``); the final policy's full-batch ``approx_kl`` and
+        ``clip_fraction`` against the behaviour policy; the wall time of the two phases
+        ``policy_s``, ``value_s`` [s].
     """
     policy_params = [p for g in policy_opt.param_groups for p in g["params"]]
     value_params = [p for g in value_opt.param_groups for p in g["params"]]
+    log_std = log_std_parameter(loss_module.actor_network)
+    if cfg.advantage_norm == "buffer":
+        batch = batch.clone(False)
+        batch["advantage"] = standardized(batch["advantage"])
     mb = cfg.minibatch_size or batch.numel()
+    full = mb >= batch.numel()
+    limit = None if cfg.target_kl is None else KL_STOP_FACTOR * cfg.target_kl
     start = time.perf_counter()
+    done, grad_norm, out = 0, math.nan, None
     for _ in range(cfg.policy_iters):
-        for idx in torch.randperm(batch.numel()).split(mb):
-            out = loss_module(batch[idx])
+        if limit is not None and not full:
+            with torch.no_grad():
+                if float(loss_module(batch)["kl_approx"]) > limit:
+                    break
+        for part in _minibatches(batch, mb):
+            out = loss_module(part)
+            if limit is not None and full and float(out["kl_approx"]) > limit:
+                break
             policy_loss = out["loss_objective"] + out.get("loss_entropy", torch.zeros(()))
             grad_norm = _update(policy_opt, policy_loss, policy_params, cfg.max_grad_norm)
+            if cfg.log_std_floor is not None and log_std is not None:
+                with torch.no_grad():
+                    log_std.clamp_(min=cfg.log_std_floor)
+        else:
+            done += 1
+            continue
+        break  # the KL check inside the full-batch pass stopped it
+    with torch.no_grad():  # the policy the epoch leaves, against the one that collected
+        final = loss_module(batch)
     policy_done = time.perf_counter()
     for _ in range(cfg.value_iters):
-        for idx in torch.randperm(batch.numel()).split(mb):
-            critic_loss = loss_module.loss_critic(batch[idx])[0].mean()
+        for part in _minibatches(batch, mb):
+            critic_loss = loss_module.loss_critic(part)[0].mean()
             _update(value_opt, critic_loss, value_params, cfg.max_grad_norm)
     return {
-        "policy_loss": float(out["loss_objective"].detach()),
+        "policy_loss": float((final if out is None else out)["loss_objective"].detach()),
         "value_loss": float(critic_loss.detach()),
         "grad_norm": grad_norm,
+        "policy_iters": done,
+        "approx_kl": float(final["kl_approx"]),
+        "clip_fraction": float(final["clip_fraction"]),
         "policy_s": policy_done - start,
         "value_s": time.perf_counter() - policy_done,
     }
@@ -212,13 +310,34 @@ class PPOLearner:
         self.loss_module = make_loss(self.actor, self.value, cfg)
         # The estimator reads V(s) and V(s') that the loop writes with one plain call each.
         self.advantage = make_estimator(cfg.estimator, None, cfg.gamma, cfg.lmbda)
+        # value_target=mc: the lambda = 1 return of the same kind (gamma^tau unless plain GAE)
+        self.returns = (
+            make_estimator("gae" if cfg.estimator == "gae" else "egae", None, cfg.gamma, 1.0)
+            if cfg.value_target == "mc"
+            else None
+        )
         self.policy_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.policy_lr)
         self.value_opt = torch.optim.Adam(self.value.parameters(), lr=cfg.value_lr)
-        if cfg.init_from and not cfg.resume:  # fine-tuning: the weights, nothing else
+        if cfg.init_from and not cfg.resume:  # fine-tuning: the weights and Adam's state
             start = init_checkpoint(cfg)
             load_state(self.actor, start["policy"], "policy", cfg.init_from)
             load_state(self.value, start["value"], "value", cfg.init_from)
+            self.fork_optimizers(start)
         self.acting = self.policy = self.actor
+
+    def fork_optimizers(self, start: dict) -> None:
+        """A fork continues Adam's moments where its checkpoint holds them: a fresh Adam's
+        first steps are its largest (bias-corrected moments of one gradient), and a first
+        epoch from a low-sigma checkpoint then moves the policy far (approx KL 5-13). A
+        weights-only checkpoint has none: the fork starts a fresh Adam, and says so."""
+        cfg = self.cfg
+        if "policy_opt" in start and "value_opt" in start:
+            load_optimizer(self.policy_opt, start["policy_opt"], cfg.policy_lr)
+            load_optimizer(self.value_opt, start["value_opt"], cfg.value_lr)
+            how = "continues the checkpoint's Adam state"
+        else:
+            how = "starts a fresh Adam (the checkpoint is weights-only)"
+        print(f"afst-train: init_from={cfg.init_from}: the fork {how}", flush=True)
 
     def load(self, ckpt: dict) -> None:
         cfg = self.cfg
@@ -246,14 +365,24 @@ class PPOLearner:
         # EGAE over [envs, time]: the collector returns [N, T] (workers stacked on dim 0).
         data = data.reshape(-1, cfg.frames_per_batch // (cfg.num_envs * cfg.workers))
         estimate_advantage(data, self.value, self.advantage, cfg.bootstrap_timeouts)
+        if self.returns is not None:
+            monte_carlo_targets(data, self.returns)
+        # V(s) at collection against the targets it is fitted to next
+        explained = explained_variance(data[keys.STATE_VALUE], data["value_target"])
         # Only what the losses read is indexed per minibatch (not the next observations).
         batch = data.reshape(-1).select(*update_keys(cfg.network))
         advantaged = time.perf_counter()
         losses = update(batch, self.loss_module, self.policy_opt, self.value_opt, cfg)
+        log_std = log_std_parameter(self.actor)
+        per_dim = {} if log_std is None else {
+            f"log_std_{i}": float(x) for i, x in enumerate(log_std.detach())
+        }  # fmt: skip
         return {
             **stats,
             **losses,
+            "explained_variance": explained,
             "log_std": policy_log_std(self.actor),
+            **per_dim,
             "advantage_s": advantaged - start,
         }
 

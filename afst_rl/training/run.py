@@ -36,7 +36,7 @@ from afst_rl.checkpoint import (
 )
 from afst_rl.cpu import configure_threads
 from afst_rl.envs.navigation import MODES
-from afst_rl.episodes import EvalSummary, run_episodes
+from afst_rl.episodes import TEST_SEED, VALIDATION_SEED, EvalSummary, run_episodes
 from afst_rl.modules import NetworkSpec
 from afst_rl.modules.precision import PRECISIONS, resolve_precision
 from afst_rl.training.factory import COLLECTORS, ActionConfig, make_env, scenario_kwargs
@@ -89,13 +89,14 @@ class TrainConfig:
     total_frames: int = setting(6_000_000, POSITIVE_INT)  # decisions in all
     # [s] stop (and checkpoint) after this much training
     max_wall_time: float | None = setting(4800.0, optional(POSITIVE))
-    max_grad_norm: float = setting(1.0, POSITIVE)
+    # clip each update's gradient to this norm (null / None: no clipping, Spinning Up's PPO)
+    max_grad_norm: float | None = setting(1.0, optional(POSITIVE))
     # network
     network: NetworkSpec = field(default_factory=NetworkSpec)
     # evaluation, logging, checkpoints
     eval_every: int = setting(10, POSITIVE_INT)  # epochs
     eval_episodes: int = setting(100, POSITIVE_INT)
-    eval_seed: int = setting(10_000, NON_NEGATIVE_INT)
+    eval_seed: int = setting(VALIDATION_SEED, NON_NEGATIVE_INT)
     # stop after this many validations without a new best SR (0 = off)
     patience: int = setting(0, NON_NEGATIVE_INT)
     checkpoint_every: int = setting(5, POSITIVE_INT)  # epochs
@@ -175,6 +176,49 @@ def check_settings(cfg) -> None:
             f"frames_per_batch ({cfg.frames_per_batch}) must be a multiple of num_envs * workers "
             f"({cfg.num_envs} * {cfg.workers})"
         )
+    check_training_streams(cfg)
+
+
+def training_stream(seed: int, worker: int) -> int:
+    """The episode stream (seed) the training envs of collector worker ``worker`` draw from."""
+    return 1000 * seed + worker
+
+
+def training_workers(cfg) -> int:
+    """How many collector workers draw training episodes, each from its own stream: ``workers``
+    when collection runs in worker processes, else 1 (worker 0, in-process), as
+    :func:`~afst_rl.training.collect.make_collector` builds them."""
+    return cfg.workers if wait_policy.spawns_workers(cfg.collector, cfg.workers) else 1
+
+
+def _collisions(seed: int, workers: int, streams) -> list[tuple[int, int]]:
+    """(worker, stream) of each of ``streams`` that a worker of ``seed`` would draw from."""
+    hits = [(stream - training_stream(seed, 0), stream) for stream in streams]
+    return sorted((w, stream) for w, stream in hits if 0 <= w < workers)
+
+
+def check_training_streams(cfg) -> None:
+    """A ValueError naming ``seed`` when a training env of ``cfg`` would draw the episodes of an
+    evaluation stream: 1000 * seed + worker = 10000 (validation), 100000 (test) or eval_seed."""
+    evaluation = {
+        TEST_SEED: f"test stream {TEST_SEED} (afst-eval's seed)",
+        VALIDATION_SEED: f"validation stream {VALIDATION_SEED} (eval_seed's default)",
+        cfg.eval_seed: f"validation stream of this run (eval_seed={cfg.eval_seed})",
+    }
+    workers = training_workers(cfg)
+    hits = _collisions(cfg.seed, workers, evaluation)
+    if not hits:
+        return
+    worker, stream = hits[0]
+    free = cfg.seed + 1
+    while _collisions(free, workers, evaluation):
+        free += 1
+    who = f"its worker {worker} (of workers={workers})" if workers > 1 else "it"
+    raise ValueError(
+        f"seed={cfg.seed} would train on the {evaluation[stream]}: {who} draws training "
+        f"episodes from stream 1000 * seed + worker = {stream}; pick another seed "
+        f"(e.g. seed={free})"
+    )
 
 
 # What a checkpoint's weights mean: a run that starts from them (init_from=) must share these.

@@ -45,6 +45,22 @@ def _read_gray(path: Path) -> np.ndarray:
     return image
 
 
+MAX_MAP_SIZE = 10_000.0  # [m] the largest accepted map width or height (10 km)
+
+
+def _check_size(shape: tuple[int, int], resolution: float) -> None:
+    """A MapError unless an [H, W] px map at ``resolution`` [m/px] is at most
+    :data:`MAX_MAP_SIZE` wide and high (a larger one is a resolution in the wrong unit)."""
+    h, w = shape
+    width, height = w * resolution, h * resolution
+    if max(width, height) > MAX_MAP_SIZE:
+        raise MapError(
+            f"resolution {resolution:g} m/px makes the {w} x {h} px map {width:.6g} m x "
+            f"{height:.6g} m, larger than {MAX_MAP_SIZE / 1000:g} km; resolution is in m/px, "
+            f"e.g. 0.05 for 5 cm cells: set it to the map's cell size"
+        )
+
+
 def _check_resolution(resolution: float) -> float:
     try:
         resolution = float(resolution)
@@ -85,6 +101,7 @@ class GridMap:
             )
         object.__setattr__(self, "occupancy", (occ != 0).astype(np.uint8))
         object.__setattr__(self, "resolution", _check_resolution(self.resolution))
+        _check_size(occ.shape, self.resolution)
         ox, oy = (float(v) for v in self.origin)
         object.__setattr__(self, "origin", (ox, oy))
 
@@ -108,6 +125,10 @@ class GridMap:
         path = Path(path)
         resolution = _check_resolution(resolution)
         image = _read_gray(path)
+        try:
+            _check_size(image.shape, resolution)
+        except MapError as err:
+            raise MapError(f"map image '{path}': {err}") from None
         occupancy = (image.astype(np.float32) / 255.0 < threshold).astype(np.uint8)
         return cls(occupancy, resolution, tuple(origin), name=path.stem)
 
@@ -177,6 +198,10 @@ class GridMap:
         if not image_path.is_absolute():
             image_path = path.parent / image_path
         image = _read_gray(image_path).astype(np.float64)
+        try:
+            _check_size(image.shape, resolution)
+        except MapError as err:
+            raise MapError(f"map YAML '{path}': key 'resolution': {err}") from None
         mode = str(meta.get("mode", "trinary"))
         if mode == "raw":
             occupancy = ~(image < free_thresh * 100.0)
