@@ -15,6 +15,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from tiny_runs import tiny_config
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives.value import GAE
 
 from afst_rl import checkpoint as ckpt_mod
@@ -205,6 +206,40 @@ def test_cli_bad_config_returns_2(tmp_path, monkeypatch, capsys):
     assert not (tmp_path / "last.pt").exists()
 
 
+def outcomes_by_hand(env, policy, episodes: int) -> dict[int, tuple[bool, bool, bool]]:
+    """(arrived, collided, timed out) of episodes 0 .. episodes-1 of ``env``'s stream (freshly
+    seeded), counted here without run_episodes: the env is stepped by hand (torchrl's
+    step_and_maybe_reset, the deterministic action) and each episode's outcome is read straight
+    from the NavigationEnv's ("next", "arrival" / "collision" / "truncated") at its end, so a
+    runner that records the flags wrongly cannot agree with it."""
+    base = env.base_env if hasattr(env, "base_env") else env
+    n = base.num_envs
+    found: dict[int, tuple[bool, bool, bool]] = {}
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        for _ in range(episodes * (base.max_decisions + 1)):
+            out, td = env.step_and_maybe_reset(policy(td))
+            nxt = out[keys.NEXT]
+            flags = [nxt[k].reshape(n) for k in (keys.ARRIVAL, keys.COLLISION, keys.TRUNCATED)]
+            assert torch.equal(nxt[keys.TERMINATED].reshape(n), flags[0] | flags[1])
+            assert torch.equal(nxt[keys.DONE].reshape(n), flags[0] | flags[1] | flags[2])
+            for i in nxt[keys.DONE].reshape(n).nonzero().squeeze(-1).tolist():
+                e = int(nxt[keys.EPISODE][i, 0])
+                if e < episodes:
+                    assert e not in found, f"episode {e} ended twice"
+                    found[e] = tuple(bool(f[i]) for f in flags)
+            if len(found) == episodes:
+                break
+    assert sorted(found) == list(range(episodes))
+    assert all(sum(o) == 1 for o in found.values()), found
+    return found
+
+
+def counts(outcomes) -> tuple[int, int, int]:
+    """How many of ``outcomes`` (arrived, collided, timed out) arrived, collided, timed out."""
+    return tuple(sum(o[k] for o in outcomes) for k in range(3))
+
+
 # ------------------------------------------------------------------------------ training CLI
 def test_cli_tiny_training_run(tmp_path, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["afst-train"])
@@ -240,14 +275,25 @@ def test_cli_tiny_training_run(tmp_path, monkeypatch):
     # ... of best.pt's own weights on the validation episodes (0..3 of seed eval_seed): the
     # episodes run again here give the same outcomes, and every episode has exactly one
     cfg = TrainConfig.from_dict(saved_cfg)
-    env = make_env(
-        cfg.scenario, num_envs=4, seed=cfg.eval_seed, action=cfg.action, track_return=False
-    )
-    again = run_episodes(env, load_learned(tmp_path / "best.pt").policy, 4).records
+
+    def validation_env():
+        return make_env(
+            cfg.scenario, num_envs=4, seed=cfg.eval_seed, action=cfg.action, track_return=False
+        )
+
+    best_policy = load_learned(tmp_path / "best.pt").policy
+    again = run_episodes(validation_env(), best_policy, 4).records
     assert [r.index for r in again] == [0, 1, 2, 3]
     outcomes = [(r.arrived, r.collided, r.timeout) for r in again]
     assert all(sum(o) == 1 for o in outcomes), outcomes
-    arrived, collided, timed_out = (sum(o[i] for o in outcomes) for i in range(3))
+    # ... and the runner's outcomes are the env's own flags, read here by stepping it by hand
+    # (run_episodes on both sides would agree with a runner that swaps arrival and collision)
+    by_hand = outcomes_by_hand(validation_env(), best_policy, 4)
+    assert outcomes == [by_hand[e] for e in range(4)]
+    arrived, collided, timed_out = counts(by_hand.values())
+    # (the tiny run's policy collides in all 4: were they all timeouts, a swap of arrival and
+    # collision would go unseen here)
+    assert timed_out < 4, by_hand
     assert (val["success_rate"], val["collision_rate"], val["timeout_rate"]) == (
         arrived / 4,
         collided / 4,
@@ -557,8 +603,8 @@ def test_eval_cli_learned_method(tmp_path, monkeypatch, capsys):
         "sparse_000.png",
     ]
     # the CLI's rates are the fractions of the episodes' own outcomes, counted here from the
-    # records of the same episodes run directly (16 robots: the CLI pads its 2 to 16, so each
-    # robot's actions are the same bit for bit)
+    # same episodes run directly, by run_episodes and by hand (16 robots: the CLI pads its 2 to
+    # 16, so each robot's actions are the same bit for bit)
     loaded = load_learned(SHIPPED_AFST)
     for row in rows:
         env = make_env(
@@ -570,12 +616,26 @@ def test_eval_cli_learned_method(tmp_path, monkeypatch, capsys):
         )
         records = run_episodes(env, loaded.policy, EVAL_EPISODES).records
         assert [r.index for r in records] == list(range(EVAL_EPISODES))
+        # the outcomes counted independently: the same episodes stepped by hand, the env's own
+        # arrival / collision / truncation flags (not the runner's records, which a runner that
+        # swaps arrival and collision would write swapped on both sides)
+        fresh = make_env(
+            row["scenario"],
+            num_envs=16,
+            seed=EVAL_SEED,
+            action=loaded.action,
+            track_return=False,
+        )
+        by_hand = outcomes_by_hand(fresh, loaded.policy, EVAL_EPISODES)
+        assert [(r.arrived, r.collided, r.timeout) for r in records] == [
+            by_hand[e] for e in range(EVAL_EPISODES)
+        ], row["scenario"]
+        arrived, collided, timed_out = counts(by_hand.values())
+        assert 0 < arrived < EVAL_EPISODES, (row["scenario"], arrived)
+        assert float(row["success_rate"]) == arrived / EVAL_EPISODES
+        assert float(row["collision_rate"]) == collided / EVAL_EPISODES
+        assert float(row["timeout_rate"]) == timed_out / EVAL_EPISODES
         arrivals = [r for r in records if r.arrived]
-        success = len(arrivals) / EVAL_EPISODES
-        assert 0 < success < 1, (row["scenario"], success)
-        assert float(row["success_rate"]) == success
-        assert float(row["collision_rate"]) == sum(r.collided for r in records) / EVAL_EPISODES
-        assert float(row["timeout_rate"]) == sum(r.timeout for r in records) / EVAL_EPISODES
         reach = sum(r.sim_time for r in arrivals) / len(arrivals)
         assert float(row["reach_time"]) == pytest.approx(reach, rel=1e-6)
     # errors: a learned method without its checkpoint, the wrong method for a checkpoint

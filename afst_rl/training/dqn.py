@@ -28,7 +28,7 @@ from afst_rl.checkpoint import CheckpointError, load_optimizer, load_state
 from afst_rl.modules.precision import set_precision
 from afst_rl.training.collect import batch_stats
 from afst_rl.training.loop import run_epochs
-from afst_rl.training.run import TrainConfig, init_checkpoint, start_run
+from afst_rl.training.run import TrainConfig, init_checkpoint, run_lock, start_run
 
 WARMUP_BATCHES = 4  # the replay buffer holds this many batches before the first update
 
@@ -159,5 +159,6 @@ class DQNLearner:
 def train_dqn(cfg: DQNConfig, on_epoch: Callable[[dict], None] | None = None) -> dict:
     """Train SDDQN; same run-directory layout, logs and checkpoints as PPO (``on_epoch`` as
     :func:`~afst_rl.training.ppo.train_ppo`'s)."""
-    run_dir = start_run(cfg)
-    return run_epochs(cfg, run_dir, DQNLearner(cfg), on_epoch)
+    with run_lock(cfg.run_dir):  # held already when train() called this
+        run_dir = start_run(cfg)
+        return run_epochs(cfg, run_dir, DQNLearner(cfg), on_epoch)

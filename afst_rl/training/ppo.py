@@ -41,7 +41,7 @@ from afst_rl.objectives import ESTIMATORS, make_estimator
 from afst_rl.objectives.shaping import add_potential_shaping
 from afst_rl.training.collect import batch_stats
 from afst_rl.training.loop import run_epochs
-from afst_rl.training.run import TrainConfig, init_checkpoint, start_run
+from afst_rl.training.run import TrainConfig, init_checkpoint, run_lock, start_run
 
 # What the clipped objective and the value loss read from the batch, besides the observations
 # the networks read (observation_keys of the network spec).
@@ -402,5 +402,6 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
         on_epoch: called with each epoch's metrics (losses, batch outcomes, and the time split
             ``collect_s``, ``advantage_s``, ``policy_s``, ``value_s`` [s]) before validation.
     """
-    run_dir = start_run(cfg)
-    return run_epochs(cfg, run_dir, PPOLearner(cfg), on_epoch)
+    with run_lock(cfg.run_dir):  # held already when train() called this
+        run_dir = start_run(cfg)
+        return run_epochs(cfg, run_dir, PPOLearner(cfg), on_epoch)

@@ -8,9 +8,14 @@ Each trainer's config (:class:`~afst_rl.training.ppo.PPOConfig`,
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import math
+import os
+import socket
 import sys
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -279,6 +284,7 @@ def start_run(cfg: TrainConfig) -> Path:
     check_scenario(cfg)
     if cfg.init_from and not cfg.resume:
         init_checkpoint(cfg)  # refused before anything is written
+    resolve_sources(cfg)
     run_dir = Path(cfg.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     strays = remove_stray_temporaries(run_dir) + remove_stray_temporaries(run_dir / SNAPSHOTS)
@@ -290,8 +296,188 @@ def start_run(cfg: TrainConfig) -> Path:
         # the scalars of an earlier start here that died before its first last.pt (a sweep
         # rerun with resume=auto starts such a job afresh): the CSV logger would append to them
         rewind_logs(run_dir, 0)
-    write_text_atomic(run_dir / "config.json", json.dumps(cfg.to_dict(), indent=2))
+    write_text_atomic(run_dir / "config.json", json.dumps(run_record(cfg)["config"], indent=2))
     return run_dir
+
+
+# The files of a scenario=from_map run, by setting: config.json and the checkpoints record each
+# one's content hash (:func:`source_key`), and a resume refuses a file of other content
+# (check_sources): a relative map= resumed from another folder would train on another map.
+SOURCES = ("map", "tasks")
+
+
+def source_key(name: str) -> str:
+    """The run record's key of the content hash of setting ``name`` ("map" -> "map_sha256")."""
+    return f"{name}_sha256"
+
+
+def resolve_sources(cfg: TrainConfig) -> None:
+    """Make ``cfg.map`` and ``cfg.tasks`` absolute (as the run's folder is): config.json and the
+    checkpoints then name the files the run read, whatever folder it is resumed from."""
+    for name in SOURCES:
+        value = getattr(cfg, name)
+        if value:
+            setattr(cfg, name, str(Path(value).resolve()))
+
+
+def _map_files(path: Path) -> list[Path]:
+    """The files a map reads: a ROS YAML and the image it names; a gray image alone."""
+    if path.suffix not in (".yaml", ".yml"):
+        return [path]
+    import yaml
+
+    try:
+        meta = yaml.safe_load(path.read_text())
+        image = Path(str(meta["image"]))
+    except (OSError, yaml.YAMLError, TypeError, KeyError):
+        return [path]  # the map's loading says what is wrong with it
+    return [path, image if image.is_absolute() else path.parent / image]
+
+
+def source_sha256(name: str, value: str | None) -> str | None:
+    """The sha256 of the content of setting ``name``'s file ``value`` (a ROS map: of its YAML's
+    hash and its image's); None when there is none or it does not read."""
+    if not value:
+        return None
+    files = _map_files(Path(value)) if name == "map" else [Path(value)]
+    try:
+        hashes = [hashlib.sha256(f.read_bytes()).hexdigest() for f in files]
+    except OSError:
+        return None
+    if len(hashes) == 1:
+        return hashes[0]
+    return hashlib.sha256("".join(hashes).encode()).hexdigest()
+
+
+def source_hashes(cfg: TrainConfig) -> dict:
+    """{"map_sha256": ..., "tasks_sha256": ...} of a scenario=from_map run's files (those it
+    names); nothing for the other scenarios."""
+    if cfg.scenario != "from_map":
+        return {}
+    hashes = {source_key(n): source_sha256(n, getattr(cfg, n)) for n in SOURCES}
+    return {k: v for k, v in hashes.items() if v is not None}
+
+
+def check_sources(cfg: TrainConfig, saved: dict, resume: str | Path) -> None:
+    """A CheckpointError when the map or tasks file that the resumed ``cfg`` names holds other
+    content than the one the run in ``saved`` (its stored config) trained on. A config of an
+    older run, without the hashes, is not checked."""
+    if cfg.scenario != "from_map":
+        return
+    for name in SOURCES:
+        old, value = saved.get(source_key(name)), getattr(cfg, name)
+        if not old or not value:
+            continue
+        new = source_sha256(name, value)
+        if new is None or new == old:  # a missing file: the map's loading says so
+            continue
+        what = "map" if name == "map" else "tasks file"
+        raise CheckpointError(
+            f"cannot resume '{resume}': the run began on another {what}: it trained on "
+            f"{name}={saved.get(name)} (sha256 {old[:12]}), but {name}={value} (here "
+            f"{Path(value).resolve()}, sha256 {new[:12]}) holds other content; give {name}= "
+            f"the original file to continue the run, or start a new run on this {what} from its "
+            f"weights with init_from={resume}"
+        )
+
+
+# A run folder is trained by one process at a time: run.lock (the process's PID and host) is
+# created when training starts and removed when it ends (run_lock).
+LOCK_NAME = "run.lock"
+_HELD: set[Path] = set()  # the run folders this process holds (run_lock nests)
+
+
+class RunBusyError(CheckpointError):
+    """The run folder is being trained by another process (its run.lock)."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _holder(lock: Path) -> int | None:
+    """The PID that ``lock`` names; None when it is gone or does not read."""
+    try:
+        return int(json.loads(lock.read_text())["pid"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _claim(lock: Path) -> bool:
+    """Create ``lock`` holding this process's PID and host; False when it exists."""
+    try:
+        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        return False
+    with os.fdopen(fd, "w") as f:
+        f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname()}) + "\n")
+    return True
+
+
+@contextlib.contextmanager
+def run_lock(run_dir: str | Path) -> Iterator[Path]:
+    """Hold ``run_dir/run.lock`` while the body trains into ``run_dir``: a RunBusyError when
+    another live process holds it; a lock left by a process that is gone (same host, PID no
+    longer running) is removed, and said. The lock is removed when the body ends, however it
+    ends; nested calls of one process on one folder hold it once."""
+    folder = Path(run_dir).resolve()
+    if folder in _HELD:
+        yield folder / LOCK_NAME
+        return
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = folder / LOCK_NAME
+    try:
+        while not _claim(lock):
+            try:
+                holder = json.loads(lock.read_text())
+                pid, host = int(holder["pid"]), str(holder["host"])
+                if pid <= 0:
+                    raise ValueError(pid)
+            except FileNotFoundError:
+                continue  # released meanwhile: claim again
+            except (OSError, ValueError, KeyError, TypeError):
+                raise RunBusyError(
+                    f"{run_dir} has a {LOCK_NAME} that does not read (a process may be writing "
+                    f"it); if no process trains this run, delete {lock}"
+                ) from None
+            here = socket.gethostname()
+            if host != here:
+                raise RunBusyError(
+                    f"{run_dir} is being trained by process {pid} on host {host} ({LOCK_NAME}); "
+                    f"wait for it or stop it (if that process is gone, delete {lock})"
+                )
+            if pid != os.getpid() and _alive(pid):
+                raise RunBusyError(
+                    f"{run_dir} is being trained by process {pid} ({LOCK_NAME}); wait for it "
+                    "or stop it"
+                )
+            lock.unlink(missing_ok=True)
+            print(
+                f"afst-train: removed {lock}, left by process {pid}, which is no longer running",
+                flush=True,
+            )
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        raise
+    _HELD.add(folder)
+    try:
+        yield lock
+    finally:
+        _HELD.discard(folder)
+        if _holder(lock) == os.getpid():  # not one that another process took after a removal
+            lock.unlink(missing_ok=True)
+        if created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # a run refused before it wrote anything leaves no folder
 
 
 def run_files(run_dir: str | Path) -> list[str]:
@@ -326,7 +512,7 @@ def check_fresh_run_dir(run_dir: str | Path) -> None:
 def run_record(cfg: TrainConfig) -> dict:
     """Checkpoint entries that describe the run: architecture (checked on load) and config."""
     arch = {"method": cfg.method, "action_dim": cfg.action.dim, "network": cfg.network.to_dict()}
-    return {"arch": arch, "config": cfg.to_dict()}
+    return {"arch": arch, "config": {**cfg.to_dict(), **source_hashes(cfg)}}
 
 
 # Settings a resumed run keeps, by what they fix: the networks' shapes, the method, the action
@@ -440,6 +626,7 @@ def resume_checkpoint(cfg: TrainConfig) -> dict:
     path = Path(cfg.resume)
     ckpt = load_resumable(path)
     saved = ckpt.get("config") or {"method": ckpt["arch"].get("method")}
+    check_sources(cfg, saved, path)
     differences = fixed_differences(saved, cfg.to_dict())
     arch = run_record(cfg)["arch"]
     if not differences and ckpt["arch"].get("action_dim", arch["action_dim"]) != arch["action_dim"]:
