@@ -14,7 +14,7 @@ import pytest
 from tiny_runs import TINY_ARGS, tiny_config
 
 from afst_rl.checkpoint import load_checkpoint
-from afst_rl.training.run import LOCK_NAME, RunBusyError
+from afst_rl.training.run_lock import LOCK_NAME, RunBusyError
 from afst_rl.training.train import train
 from afst_rl.world import make_scenario
 

@@ -604,29 +604,21 @@ def test_eval_cli_learned_method(tmp_path, monkeypatch, capsys):
     ]
     # the CLI's rates are the fractions of the episodes' own outcomes, counted here from the
     # same episodes run directly, by run_episodes and by hand (16 robots: the CLI pads its 2 to
-    # 16, so each robot's actions are the same bit for bit)
-    loaded = load_learned(SHIPPED_AFST)
+    # 16, and its fp64 forward, so each robot's actions are the same bit for bit on any CPU)
+    loaded = load_learned(SHIPPED_AFST, precision="fp64")
     for row in rows:
-        env = make_env(
-            row["scenario"],
-            num_envs=16,
-            seed=EVAL_SEED,
-            action=loaded.action,
-            track_return=False,
-        )
-        records = run_episodes(env, loaded.policy, EVAL_EPISODES).records
+
+        def episodes_env(scenario=row["scenario"]):
+            return make_env(
+                scenario, num_envs=16, seed=EVAL_SEED, action=loaded.action, track_return=False
+            )
+
+        records = run_episodes(episodes_env(), loaded.policy, EVAL_EPISODES).records
         assert [r.index for r in records] == list(range(EVAL_EPISODES))
         # the outcomes counted independently: the same episodes stepped by hand, the env's own
         # arrival / collision / truncation flags (not the runner's records, which a runner that
         # swaps arrival and collision would write swapped on both sides)
-        fresh = make_env(
-            row["scenario"],
-            num_envs=16,
-            seed=EVAL_SEED,
-            action=loaded.action,
-            track_return=False,
-        )
-        by_hand = outcomes_by_hand(fresh, loaded.policy, EVAL_EPISODES)
+        by_hand = outcomes_by_hand(episodes_env(), loaded.policy, EVAL_EPISODES)
         assert [(r.arrived, r.collided, r.timeout) for r in records] == [
             by_hand[e] for e in range(EVAL_EPISODES)
         ], row["scenario"]

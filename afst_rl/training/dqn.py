@@ -27,8 +27,8 @@ from afst_rl.bounds import POSITIVE, POSITIVE_INT, PROBABILITY, number, setting
 from afst_rl.checkpoint import CheckpointError, load_optimizer, load_state
 from afst_rl.modules.precision import set_precision
 from afst_rl.training.collect import batch_stats
-from afst_rl.training.loop import run_epochs
-from afst_rl.training.run import TrainConfig, init_checkpoint, run_lock, start_run
+from afst_rl.training.loop import run_training
+from afst_rl.training.run import TrainConfig, init_checkpoint
 
 WARMUP_BATCHES = 4  # the replay buffer holds this many batches before the first update
 
@@ -159,6 +159,4 @@ class DQNLearner:
 def train_dqn(cfg: DQNConfig, on_epoch: Callable[[dict], None] | None = None) -> dict:
     """Train SDDQN; same run-directory layout, logs and checkpoints as PPO (``on_epoch`` as
     :func:`~afst_rl.training.ppo.train_ppo`'s)."""
-    with run_lock(cfg.run_dir):  # held already when train() called this
-        run_dir = start_run(cfg)
-        return run_epochs(cfg, run_dir, DQNLearner(cfg), on_epoch)
+    return run_training(cfg, DQNLearner, on_epoch)

@@ -25,8 +25,10 @@ from afst_rl.training.run import (
     new_counters,
     progress_bar,
     run_record,
+    start_run,
     stop_reason,
 )
+from afst_rl.training.run_lock import run_lock
 
 
 class Learner(Protocol):
@@ -46,6 +48,19 @@ class Learner(Protocol):
 
     def postfix(self, metrics: dict) -> dict:
         """The progress bar's entries for an epoch's metrics."""
+
+
+def run_training(
+    cfg: TrainConfig,
+    make_learner: Callable[[TrainConfig], Learner],
+    on_epoch: Callable[[dict], None] | None = None,
+) -> dict:
+    """A trainer's whole run: hold the run folder (:func:`~afst_rl.training.run_lock.run_lock`;
+    :func:`~afst_rl.training.train.train` holds it already), set it up (``start_run``), build
+    the learner and run its epochs; returns the final metrics."""
+    with run_lock(cfg.run_dir):
+        run_dir = start_run(cfg)
+        return run_epochs(cfg, run_dir, make_learner(cfg), on_epoch)
 
 
 def run_epochs(
@@ -72,9 +87,11 @@ def run_epochs(
         learner.load(ckpt)
         counters.update(ckpt["counters"])
 
+    record = run_record(cfg)  # once: the map / tasks hashes of the files the run began on
+
     def checkpoint(name: str, extra: dict | None = None, weights: bool = False) -> Path:
         """Save ``run_dir/name``; ``weights``: without the optimisers' states (a snapshot)."""
-        payload = {**run_record(cfg), **learner.state(), "counters": dict(counters)}
+        payload = {**record, **learner.state(), "counters": dict(counters)}
         payload = {**payload, **(extra or {})}
         return save_checkpoint(run_dir / name, weights_only(payload) if weights else payload)
 

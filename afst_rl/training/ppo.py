@@ -40,8 +40,8 @@ from afst_rl.modules.precision import set_precision
 from afst_rl.objectives import ESTIMATORS, make_estimator
 from afst_rl.objectives.shaping import add_potential_shaping
 from afst_rl.training.collect import batch_stats
-from afst_rl.training.loop import run_epochs
-from afst_rl.training.run import TrainConfig, init_checkpoint, run_lock, start_run
+from afst_rl.training.loop import run_training
+from afst_rl.training.run import TrainConfig, init_checkpoint
 
 # What the clipped objective and the value loss read from the batch, besides the observations
 # the networks read (observation_keys of the network spec).
@@ -181,15 +181,11 @@ def policy_log_std(actor) -> float:
 
 
 def _update(optimizer, loss, params, max_norm: float | None) -> float:
-    """One step; the gradient's norm (clipped to ``max_norm`` first unless it is None)."""
+    """One step; the gradient's norm (clipped to ``max_norm`` first unless it is None: an
+    infinite limit measures the norm and leaves the gradient as it is)."""
     optimizer.zero_grad(set_to_none=True)
     loss.backward()
-    if max_norm is None:
-        norm = torch.linalg.vector_norm(
-            torch.stack([torch.linalg.vector_norm(p.grad) for p in params if p.grad is not None])
-        )
-    else:
-        norm = torch.nn.utils.clip_grad_norm_(params, max_norm)
+    norm = torch.nn.utils.clip_grad_norm_(params, math.inf if max_norm is None else max_norm)
     optimizer.step()
     return float(norm)
 
@@ -402,6 +398,4 @@ def train_ppo(cfg: PPOConfig, on_epoch: Callable[[dict], None] | None = None) ->
         on_epoch: called with each epoch's metrics (losses, batch outcomes, and the time split
             ``collect_s``, ``advantage_s``, ``policy_s``, ``value_s`` [s]) before validation.
     """
-    with run_lock(cfg.run_dir):  # held already when train() called this
-        run_dir = start_run(cfg)
-        return run_epochs(cfg, run_dir, PPOLearner(cfg), on_epoch)
+    return run_training(cfg, PPOLearner, on_epoch)

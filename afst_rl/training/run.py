@@ -8,14 +8,10 @@ Each trainer's config (:class:`~afst_rl.training.ppo.PPOConfig`,
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import math
-import os
-import socket
 import sys
-from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -48,6 +44,7 @@ from afst_rl.training.factory import COLLECTORS, ActionConfig, make_env, scenari
 from afst_rl.training.logging import LOGGERS, rewind_logs
 from afst_rl.training.seeding import seed_everything
 from afst_rl.world import SCENARIOS
+from afst_rl.world.grid_map import ros_map_image
 
 
 @dataclass
@@ -327,11 +324,10 @@ def _map_files(path: Path) -> list[Path]:
     import yaml
 
     try:
-        meta = yaml.safe_load(path.read_text())
-        image = Path(str(meta["image"]))
+        image = ros_map_image(path, yaml.safe_load(path.read_text())["image"])
     except (OSError, yaml.YAMLError, TypeError, KeyError):
         return [path]  # the map's loading says what is wrong with it
-    return [path, image if image.is_absolute() else path.parent / image]
+    return [path, image]
 
 
 def source_sha256(name: str, value: str | None) -> str | None:
@@ -379,105 +375,6 @@ def check_sources(cfg: TrainConfig, saved: dict, resume: str | Path) -> None:
             f"the original file to continue the run, or start a new run on this {what} from its "
             f"weights with init_from={resume}"
         )
-
-
-# A run folder is trained by one process at a time: run.lock (the process's PID and host) is
-# created when training starts and removed when it ends (run_lock).
-LOCK_NAME = "run.lock"
-_HELD: set[Path] = set()  # the run folders this process holds (run_lock nests)
-
-
-class RunBusyError(CheckpointError):
-    """The run folder is being trained by another process (its run.lock)."""
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
-
-
-def _holder(lock: Path) -> int | None:
-    """The PID that ``lock`` names; None when it is gone or does not read."""
-    try:
-        return int(json.loads(lock.read_text())["pid"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-
-
-def _claim(lock: Path) -> bool:
-    """Create ``lock`` holding this process's PID and host; False when it exists."""
-    try:
-        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-    except FileExistsError:
-        return False
-    with os.fdopen(fd, "w") as f:
-        f.write(json.dumps({"pid": os.getpid(), "host": socket.gethostname()}) + "\n")
-    return True
-
-
-@contextlib.contextmanager
-def run_lock(run_dir: str | Path) -> Iterator[Path]:
-    """Hold ``run_dir/run.lock`` while the body trains into ``run_dir``: a RunBusyError when
-    another live process holds it; a lock left by a process that is gone (same host, PID no
-    longer running) is removed, and said. The lock is removed when the body ends, however it
-    ends; nested calls of one process on one folder hold it once."""
-    folder = Path(run_dir).resolve()
-    if folder in _HELD:
-        yield folder / LOCK_NAME
-        return
-    created = not folder.exists()
-    folder.mkdir(parents=True, exist_ok=True)
-    lock = folder / LOCK_NAME
-    try:
-        while not _claim(lock):
-            try:
-                holder = json.loads(lock.read_text())
-                pid, host = int(holder["pid"]), str(holder["host"])
-                if pid <= 0:
-                    raise ValueError(pid)
-            except FileNotFoundError:
-                continue  # released meanwhile: claim again
-            except (OSError, ValueError, KeyError, TypeError):
-                raise RunBusyError(
-                    f"{run_dir} has a {LOCK_NAME} that does not read (a process may be writing "
-                    f"it); if no process trains this run, delete {lock}"
-                ) from None
-            here = socket.gethostname()
-            if host != here:
-                raise RunBusyError(
-                    f"{run_dir} is being trained by process {pid} on host {host} ({LOCK_NAME}); "
-                    f"wait for it or stop it (if that process is gone, delete {lock})"
-                )
-            if pid != os.getpid() and _alive(pid):
-                raise RunBusyError(
-                    f"{run_dir} is being trained by process {pid} ({LOCK_NAME}); wait for it "
-                    "or stop it"
-                )
-            lock.unlink(missing_ok=True)
-            print(
-                f"afst-train: removed {lock}, left by process {pid}, which is no longer running",
-                flush=True,
-            )
-    except BaseException:
-        if created:
-            with contextlib.suppress(OSError):
-                folder.rmdir()
-        raise
-    _HELD.add(folder)
-    try:
-        yield lock
-    finally:
-        _HELD.discard(folder)
-        if _holder(lock) == os.getpid():  # not one that another process took after a removal
-            lock.unlink(missing_ok=True)
-        if created:
-            with contextlib.suppress(OSError):
-                folder.rmdir()  # a run refused before it wrote anything leaves no folder
 
 
 def run_files(run_dir: str | Path) -> list[str]:

@@ -15,7 +15,8 @@ from typing import Any
 from afst_rl.bounds import Bound, declared_bounds
 from afst_rl.training.dqn import DQNConfig, build_qnet, train_dqn
 from afst_rl.training.ppo import PPOConfig, build_networks, train_ppo
-from afst_rl.training.run import TrainConfig, prepare_resume, run_lock
+from afst_rl.training.run import TrainConfig, prepare_resume
+from afst_rl.training.run_lock import run_lock
 
 CONFIGS: dict[str, type[TrainConfig]] = {"ppo": PPOConfig, "dqn": DQNConfig}
 # conf/train.yaml's first default: every trainer's settings at their dataclass defaults
@@ -98,7 +99,7 @@ def train(cfg: TrainConfig) -> dict:
     With ``cfg.resume``, the checkpoint is checked first: one that does not read, or that was
     trained with another method, architecture or action pipeline, is a CheckpointError before
     anything is written; the scalar logs are rewound to its step. The run folder is held
-    (its run.lock, :func:`~afst_rl.training.run.run_lock`) from then until training ends: a
+    (its run.lock, :func:`~afst_rl.training.run_lock.run_lock`) from then until training ends: a
     folder that another process trains is a RunBusyError.
     """
     if not isinstance(cfg, (DQNConfig, PPOConfig)):

@@ -45,6 +45,12 @@ def _read_gray(path: Path) -> np.ndarray:
     return image
 
 
+def ros_map_image(yaml_path: str | Path, image: str) -> Path:
+    """The image file a ROS map YAML's ``image:`` entry names (relative to the YAML's folder)."""
+    path = Path(str(image))
+    return path if path.is_absolute() else Path(yaml_path).parent / path
+
+
 MAX_MAP_SIZE = 10_000.0  # [m] the largest accepted map width or height (10 km)
 
 
@@ -194,10 +200,7 @@ class GridMap:
                 f"map YAML '{path}': need 0 <= free_thresh <= occupied_thresh <= 1, "
                 f"got free_thresh={free_thresh}, occupied_thresh={occupied_thresh}"
             )
-        image_path = Path(str(meta["image"]))
-        if not image_path.is_absolute():
-            image_path = path.parent / image_path
-        image = _read_gray(image_path).astype(np.float64)
+        image = _read_gray(ros_map_image(path, meta["image"])).astype(np.float64)
         try:
             _check_size(image.shape, resolution)
         except MapError as err:
